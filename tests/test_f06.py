@@ -579,6 +579,32 @@ def test_parse_field_words_row_width_blanks_past_the_line():
     assert present.tolist() == [[True, True, True, False]]
 
 
+@pytest.mark.parametrize("base", [" 1.234567E+05  ", "-9.876543E-12  ", " 0.0           "])
+def test_parse_field_words_every_single_character_change(base):
+    """Each column of a field replaced by each byte value: the word-wise fast path gives what
+    the character-matrix parser gives (value and sign bit, or an error for the same field)."""
+
+    def outcome(fn):
+        try:
+            v = float(fn())
+        except FortranFloatError:
+            return "error"
+        return (v, bool(np.signbit(v)))
+
+    for col in range(15):
+        for byte in range(256):
+            text = bytearray(base.encode())
+            text[col] = byte
+            chars = np.frombuffer(bytes(text) + b" ", np.uint8)
+            w0 = np.ndarray((1,), "<u8", buffer=chars)
+            w1 = np.ndarray((1,), "<u8", buffer=chars, offset=8)
+            fast = outcome(lambda: parse_field_words(w0, w1)[0][0])  # noqa: B023
+            ref = outcome(lambda: parse_char_matrix(chars[None, :15], at=0)[0])  # noqa: B023
+            if bytes(text).strip() == b"":
+                ref = (0.0, False)  # a blank field: 0.0, not present
+            assert fast == ref, (bytes(text), fast, ref)
+
+
 @pytest.mark.parametrize(
     "bad",
     [

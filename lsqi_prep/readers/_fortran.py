@@ -261,24 +261,24 @@ def _word(text: bytes) -> np.uint64:
 
 # A field's 16 bytes as two words: word 0 holds columns 1-8 ("s" "d" "." "d" "d" "d" "d" "d"),
 # word 1 columns 9-16 ("d" "E" "s" "d" "d" " " " " and the next field's first column).  After
-# an xor with _XOR, digits read 0-9 and fixed characters 0; a byte b passes when neither b nor
-# b + _ADD (0x76 for digits, 0x7F for fixed characters) reaches 0x80.  A carry out of a byte
-# only comes from one that fails already, so it cannot make a neighbour pass.  Sign bytes are
-# checked on their own.
+# an xor with _XOR, digits read 0-9, fixed characters 0 and the exponent sign 0 ("+") or 6
+# ("-"); a byte b passes when neither b nor b + _ADD (0x76 for digits, 0x7F for fixed
+# characters, 0x79 for the exponent sign) reaches 0x80.  A carry out of a byte only comes from
+# one that fails already, so it cannot make a neighbour pass.  The exponent sign codes 1-5
+# that pass this test (the characters "*()/.") and any mantissa sign other than " " or "-"
+# are refused by the lookup tables below.
 _XOR0 = _word(b"\x00" + b"0" + b"." + b"0" * 5)
-_XOR1 = _word(b"0" + b"E" + b"\x00" + b"00" + b"  " + b"\x00")
+_XOR1 = _word(b"0" + b"E" + b"+" + b"00" + b"  " + b"\x00")
 _ADD0 = _word(b"\x00\x76\x7f\x76\x76\x76\x76\x76")
-_ADD1 = _word(b"\x76\x7f\x00\x76\x76\x7f\x7f\x00")
+_ADD1 = _word(b"\x76\x7f\x79\x76\x76\x7f\x7f\x00")
 _HI0 = _word(b"\x00\x80\x80\x80\x80\x80\x80\x80")
-_HI1 = _word(b"\x80\x80\x00\x80\x80\x80\x80\x00")
+_HI1 = _word(b"\x80\x80\x80\x80\x80\x80\x80\x00")
 _MANT0 = _word(b"\x00\xff\x00\xff\xff\xff\xff\xff")  # mantissa digits in word 0
 _LOW7 = _word(b"\xff" * 7 + b"\x00")  # the 15 columns of a field end in byte 7 of word 1
 _SP8 = _word(b" " * 8)
 _SP7 = _SP8 & _LOW7
 _ZERO0 = _word(b" 0.0    ")
-_U1, _U8, _U13, _U16, _U24, _U32, _U56, _U63 = (
-    np.uint64(k) for k in (1, 8, 13, 16, 24, 32, 56, 63)
-)
+_U4, _U8, _U16, _U24, _U32, _U56 = (np.uint64(k) for k in (4, 8, 16, 24, 32, 56))
 _BYTE, _BYTE1 = np.uint64(0xFF), np.uint64(0xFF00)
 _DIGITS8 = (  # 8 digit values to an integer: pairs, quadruples, octets (multiply and shift)
     (np.uint64(0x00FF00FF00FF00FF), np.uint64(100 * 65536 + 1), _U16),
@@ -286,17 +286,20 @@ _DIGITS8 = (  # 8 digit values to an integer: pairs, quadruples, octets (multipl
 )
 # The value is the 7-digit mantissa times 10**(+-e - 6) for exponent digits e (at most 16):
 # one multiplication and one division by exactly representable powers of ten, so a single
-# rounding.  Indexed by the two digit values d1 | d2 << 8 and the sign bit << 12; 0.0 in
-# _EXP_MUL marks the exponents left to the general path.
-_EXP_MUL = np.zeros(1 << 13)
-_EXP_DIV = np.ones(1 << 13)
+# rounding.  Indexed by the two digit values d1 | d2 << 8 and the exponent sign code << 12
+# (0 "+", 6 "-"); 0.0 in _EXP_MUL marks the exponents left to the general path.
+_EXP_MUL = np.zeros(1 << 15)
+_EXP_DIV = np.ones(1 << 15)
 for _e in range(17):
     _k = (_e // 10) | (_e % 10) << 8
     _EXP_MUL[_k] = _POW10[max(_e - 6, 0)]
     _EXP_DIV[_k] = _POW10[max(6 - _e, 0)]
-    _EXP_MUL[_k | 1 << 12] = 1.0
-    _EXP_DIV[_k | 1 << 12] = _POW10[_e + 6]
-_EXP_DIGITS, _EXP_SIGN, _U6 = np.uint64(0x0F0F), np.uint64(1 << 12), np.uint64(6)
+    _EXP_MUL[_k | 6 << 12] = 1.0
+    _EXP_DIV[_k | 6 << 12] = _POW10[_e + 6]
+_EXP_DIGITS, _EXP_SIGN = np.uint64(0x0F0F), np.uint64(7 << 12)
+# The mantissa sign character to a factor: " " 1, "-" -1, anything else 0 (refused).
+_SIGN = np.zeros(256)
+_SIGN[_SP], _SIGN[_MINUS] = 1.0, -1.0
 _CHUNK = 16384  # fields per pass: the temporaries stay in cache
 # Masks that keep the first w (0-15) columns of a field, for word 0 and word 1.
 _KEEP0 = np.array(
@@ -312,7 +315,7 @@ def _field_chunk(w0, w1, vals, ok):
 
     ``w0`` and ``w1`` are read once each (they may be strided views of the text).
     """
-    t0 = w0 ^ _XOR0  # the sign bytes are unchanged by the xor
+    t0 = w0 ^ _XOR0  # the mantissa sign byte is unchanged by the xor
     t1 = w1 ^ _XOR1
     a = t0 + _ADD0
     a |= t0
@@ -322,18 +325,11 @@ def _field_chunk(w0, w1, vals, ok):
     b &= _HI1
     a |= b
     np.equal(a, 0, out=ok)
-    np.bitwise_and(t0, _BYTE, out=a)  # sign: " " or "-"
-    ok &= (a == _MINUS) | (a == _SP)
-    sign = a & _U1  # "-" is odd, " " even: the sign bit
-    sign <<= _U63
-    np.right_shift(t1, _U16, out=a)  # exponent sign
-    a &= _BYTE
-    ok &= (a == _MINUS) | (a == _PLUS)
-    # Index of the exponent: its two digit values (bytes 3-4 of t1) and its sign (bit 2 of
-    # the sign code, "-" 0x2D against "+" 0x2B) as a 13-bit number.
+    # Index of the exponent: its two digit values (bytes 3-4 of t1) and its sign code (the
+    # low 3 bits of byte 2) as a 15-bit number.
     np.right_shift(t1, _U24, out=b)
     b &= _EXP_DIGITS
-    np.right_shift(t1, _U6, out=a)
+    np.right_shift(t1, _U4, out=a)
     a &= _EXP_SIGN
     b |= a
     # Mantissa digits (columns 2, 4-9) into one word, a zero digit first.
@@ -353,12 +349,12 @@ def _field_chunk(w0, w1, vals, ok):
     np.copyto(vals, a, casting="unsafe")
     idx = b.view(np.intp)
     f = np.take(_EXP_MUL, idx, out=t1.view(np.float64), mode="wrap")
-    ok &= f != 0.0  # exponents beyond the table
-    vals *= f
+    np.bitwise_and(t0, _BYTE, out=a)  # the mantissa sign character
+    f *= np.take(_SIGN, a.view(np.intp), out=t0.view(np.float64), mode="wrap")
+    ok &= f != 0.0  # exponents beyond the table, signs other than " " and "-"
+    vals *= f  # exact: a power of ten up to 1e10 with its sign, or -1 or 1
     np.take(_EXP_DIV, idx, out=f, mode="wrap")
     vals /= f
-    u = vals.view(np.uint64)
-    u |= sign
 
 
 def parse_field_words(w0: np.ndarray, w1: np.ndarray, row_width=None) -> tuple:
