@@ -407,6 +407,19 @@ def test_missing_points_between_modes_is_an_error():
     assert [v.point_ids.tolist() for v in vectors] == [[1, 2], [1, 5]]
 
 
+def test_a_mode_printed_in_another_point_order_follows_the_first():
+    """Modes 1 and 3 print points 1, 2, 3; mode 2 prints 3, 1, 2: its values land on the rows
+    of the first mode's points (and modes 1 and 3 take the band-wise copy of whole vectors)."""
+    lines = []
+    for m, order in ((1, (1, 2, 3)), (2, (3, 1, 2)), (3, (1, 2, 3))):
+        lines += _header(m, f"{m}.000000E+02", page=m)
+        lines += [_row(p, "G", *(f"{m}.{p}{c}0000E+00" for c in range(6))) for p in order]
+    (ms,) = f06.read(_sio("\n".join(lines) + "\n"))
+    assert ms.point_ids.tolist() == [1, 2, 3]
+    want = [[m + p / 10 + c / 100 for m in (1, 2, 3)] for p in (1, 2, 3) for c in range(6)]
+    np.testing.assert_allclose(ms.shapes, want, rtol=1e-12)
+
+
 def test_subcases_are_keyed_and_modes_restart():
     lines = [
         *_eigtable(

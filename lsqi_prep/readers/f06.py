@@ -407,7 +407,7 @@ _PAIRS = (
     (np.uint64(0x00FF00FF00FF00FF), np.uint64(100 * 65536 + 1), _U16),
     (np.uint64(0x0000FFFF0000FFFF), np.uint64(10000 * 2**32 + 1), np.uint64(32)),
 )
-_BAND = 4096  # point rows per band when the vectors are written into the mode-shape matrix
+_BAND = 1024  # point rows per band when the vectors are written into the mode-shape matrix
 _PAD = 128  # blank bytes after a block, so fixed-width windows never run past its end
 _SUBCASE_AT = re.compile(rb"SUBCASE +(\d+)")
 _WINDOW = 7  # lines above a header that may hold its EIGENVALUE = and label lines
@@ -983,16 +983,26 @@ class _Rows:
 
 
 def _fill(shapes: np.ndarray, rows: _Rows, columns: list[tuple[int, int]]):
-    """Write the values of whole vectors into their columns, a band of rows at a time (the
-    band of ``shapes`` stays in cache while every column is written)."""
+    """Write the values of whole vectors into their columns, a band of rows at a time: each
+    vector's band is copied into one row of a small buffer (contiguous copies), and the buffer
+    is written into the band of ``shapes`` transposed, in one assignment."""
+    if not columns:
+        return
     n = shapes.shape[0] // 6
+    cols = [j for j, _ in columns]
+    whole = cols == list(range(shapes.shape[1]))
+    buf = np.empty((len(columns), 6 * min(_BAND, n)))
     for b0 in range(0, n, _BAND):
         b1 = min(b0 + _BAND, n)
-        band = shapes[6 * b0 : 6 * b1]
-        for j, first in columns:
+        t = buf[:, : 6 * (b1 - b0)]
+        for i, (_, first) in enumerate(columns):
             for at, x in rows.pieces(first + b0, first + b1):
                 k = at - first - b0
-                band[6 * k : 6 * (k + len(x)), j] = x.reshape(-1)
+                t[i, 6 * k : 6 * (k + len(x))] = x.reshape(-1)
+        if whole:
+            shapes[6 * b0 : 6 * b1] = t.T
+        else:
+            shapes[6 * b0 : 6 * b1, cols] = t.T
 
 
 def _point_diff(ref: F06Vector, vec: F06Vector) -> tuple[str, str]:
