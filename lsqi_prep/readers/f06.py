@@ -542,8 +542,9 @@ class _Scan:
             cp = np.empty(c.size + _PAD, dtype=np.uint8)
             cp[: c.size] = c
             cp[c.size :] = _SP
-        cr = np.flatnonzero(cp[starts + np.maximum(lens - 1, 0)] == 13)
-        lens[cr[lens[cr] > 0]] -= 1
+        if self.buf.find(b"\r", pos, end) >= 0:  # CRLF line ends: drop the CR too
+            cr = np.flatnonzero(cp[starts + np.maximum(lens - 1, 0)] == 13)
+            lens[cr[lens[cr] > 0]] -= 1
         g = _rows(cp, starts, 32)
         is_data, pid_all = _data_lines(g, lens)
         first = g[:, 0]
