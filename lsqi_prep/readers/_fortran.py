@@ -24,6 +24,7 @@ fields, fast path only)
 
 from __future__ import annotations
 
+import functools
 import re
 
 import numpy as np
@@ -301,13 +302,22 @@ _EXP_DIGITS, _EXP_SIGN = np.uint64(0x0F0F), np.uint64(7 << 12)
 _SIGN = np.zeros(256)
 _SIGN[_SP], _SIGN[_MINUS] = 1.0, -1.0
 _CHUNK = 16384  # fields per pass: the temporaries stay in cache
-# Masks that keep the first w (0-15) columns of a field, for word 0 and word 1.
-_KEEP0 = np.array(
-    [int.from_bytes(b"\xff" * min(w, 8), "little") for w in range(16)], dtype=np.uint64
-)
-_KEEP1 = np.array(
-    [int.from_bytes(b"\xff" * max(w - 8, 0), "little") for w in range(16)], dtype=np.uint64
-)
+
+
+@functools.lru_cache(maxsize=8)
+def _blanking(k: int) -> tuple[np.ndarray, ...]:
+    """Masks that blank the columns of ``k`` side-by-side fields past a row's text.
+
+    Row ``r`` of each (15 k + 1, k) table is for a row with ``r`` columns of text from the
+    first field on: ``keep0``/``keep1`` keep the columns of word 0/1 of each field that lie
+    within them, ``fill0``/``fill1`` hold blanks where the others were.
+    """
+    w = np.clip(np.arange(15 * k + 1)[:, None] - 15 * np.arange(k), 0, 15)
+    out = []
+    for cols in (np.minimum(np.arange(16), 8), np.maximum(np.arange(16) - 8, 0)):
+        keep = np.array([int.from_bytes(b"\xff" * c, "little") for c in cols], np.uint64)[w]
+        out += [keep, ~keep & _SP8]
+    return tuple(out)
 
 
 def _field_chunk(w0, w1, vals, ok):
@@ -411,12 +421,12 @@ def parse_field_words(w0: np.ndarray, w1: np.ndarray, row_width=None) -> tuple:
             rw = row_width[i:j]
             k0 = max(int(rw.min(initial=15 * k)) // 15, 0)  # the first field a row ends in
             if k0 < k:  # blank the columns past the text, in that field and the ones after
-                wd = np.clip(rw[:, None] - 15 * np.arange(k0, k), 0, 15)
-                for c, table in ((c0, _KEEP0), (c1, _KEEP1)):
-                    keep = np.take(table, wd)
+                r = np.minimum(rw, 15 * k)
+                keep0, fill0, keep1, fill1 = (t[:, k0:] for t in _blanking(k))
+                for c, keep, fill in ((c0, keep0, fill0), (c1, keep1, fill1)):
                     part = c[:, k0:]
-                    part &= keep
-                    part |= ~keep & _SP8
+                    part &= keep[r]
+                    part |= fill[r]
         _field_chunk(c0, c1, vals[i:j], ok[i:j])
         rest = np.flatnonzero(~ok[i:j])
         if not rest.size:
