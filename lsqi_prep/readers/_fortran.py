@@ -274,7 +274,6 @@ _ADD0 = _word(b"\x00\x76\x7f\x76\x76\x76\x76\x76")
 _ADD1 = _word(b"\x76\x7f\x79\x76\x76\x7f\x7f\x00")
 _HI0 = _word(b"\x00\x80\x80\x80\x80\x80\x80\x80")
 _HI1 = _word(b"\x80\x80\x80\x80\x80\x80\x80\x00")
-_MANT0 = _word(b"\x00\xff\x00\xff\xff\xff\xff\xff")  # mantissa digits in word 0
 _LOW7 = _word(b"\xff" * 7 + b"\x00")  # the 15 columns of a field end in byte 7 of word 1
 _SP8 = _word(b" " * 8)
 _SP7 = _SP8 & _LOW7
@@ -343,11 +342,9 @@ def _field_chunk(w0, w1, vals, ok):
     a &= _EXP_SIGN
     b |= a
     # Mantissa digits (columns 2, 4-9) into one word, a zero digit first.
-    np.bitwise_and(t0, _MANT0, out=a)
-    d0 = a & _BYTE1
-    a >>= _U24
+    np.right_shift(t0, _U24, out=a)
     a <<= _U16
-    a |= d0
+    a |= t0 & _BYTE1
     t1 <<= _U56
     a |= t1
     a *= np.uint64(10 * 256 + 1)
