@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import mmap
+import operator
 import os
 import re
 import threading
@@ -424,6 +425,20 @@ def _digits8(x: np.ndarray) -> np.ndarray:
     return x
 
 
+def _hits(pattern: re.Pattern, text: bytes, group: int | None = None) -> tuple:
+    """Start offsets of the matches of ``pattern`` in ``text`` (int64), and the text of their
+    ``group`` (a list of bytes) when one is asked for."""
+    ms = list(pattern.finditer(text))
+    pos = np.fromiter(map(re.Match.start, ms), dtype=np.int64, count=len(ms))
+    return pos if group is None else (pos, list(map(operator.itemgetter(group), ms)))
+
+
+def _ints(texts: list) -> np.ndarray:
+    """int64 values of digit strings; the few distinct ones are each converted once."""
+    memo = {t: int(t) for t in set(texts)}
+    return np.fromiter(map(memo.__getitem__, texts), dtype=np.int64, count=len(texts))
+
+
 def _rows(c: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
     """(n, width) copy of ``c[s : s + width]`` for each ``s`` in ``starts``."""
     win = np.lib.stride_tricks.as_strided(c, (c.size - width + 1, width), (1, 1), writeable=False)
@@ -569,11 +584,11 @@ class _Scan:
             """Block line indices of positions in ``text``."""
             return np.searchsorted(starts, block_pos(tpos), side="right") - 1
 
-        vec = [(m.start(), m.group(1)) for m in _VEC.finditer(text)]
-        hdr_l = lines_of([v[0] for v in vec])
-        ptid_l = lines_of([m.start() for m in _PTID.finditer(text)])
-        tabs = [m.start() for m in _EIGTAB.finditer(text)]
-        if tabs:
+        vec = _hits(_VEC, text, 1)
+        hdr_l = lines_of(vec[0])
+        ptid_l = lines_of(_hits(_PTID, text))
+        tabs = _hits(_EIGTAB, text)
+        if tabs.size:
             self.eigtab += zip(
                 (pos + block_pos(tabs)).tolist(),
                 (self.line0 + lines_of(tabs) + 1).tolist(),
@@ -686,16 +701,15 @@ class _Scan:
         """
         lines_of, block_pos = tmap
         nlines = starts.size
-        hp = block_pos(np.array([v[0] for v in vec], dtype=np.int64))
-        modes = np.array([int(v[1]) for v in vec], dtype=np.int64)
+        hp = block_pos(vec[0])
+        modes = _ints(vec[1])
         n = hdr_l.size
         texts: dict[bytes, int] = {}  # EIGENVALUE = texts, numbered
         eig_line = np.full(nlines, -1, dtype=np.int64)  # the first of a line, as numbered
         own = np.full(n, -1, dtype=np.int64)  # ... printed on the header line, before the title
-        hits = [(m.start(), m.group(1)) for m in _EIGVAL.finditer(text)]
+        tp, hits = _hits(_EIGVAL, text, 1)
         if hits:
-            tp = np.array([t[0] for t in hits], dtype=np.int64)
-            tid = np.array([texts.setdefault(t[1], len(texts)) for t in hits], dtype=np.int64)
+            tid = np.array([texts.setdefault(t, len(texts)) for t in hits], dtype=np.int64)
             bp = block_pos(tp)
             el = np.searchsorted(starts, bp, side="right") - 1
             first_hit = np.concatenate(([True], el[1:] != el[:-1]))
@@ -715,13 +729,12 @@ class _Scan:
                 line_tid[lines_of(excl)] = -1
             eig_line = line_tid
         sub_line = np.full(nlines, _NONE, dtype=np.int64)
-        subs = [(m.start(), m.group(1)) for m in _SUBCASE_AT.finditer(text)]
+        sp, subs = _hits(_SUBCASE_AT, text, 1)
         if subs:
-            sp = np.array([t[0] for t in subs], dtype=np.int64)
             word = _WORD_CHAR[np.frombuffer(text, dtype=np.uint8)[np.maximum(sp - 1, 0)]]
             word &= sp > 0  # as \b: not the end of another word
             sl = lines_of(sp)
-            sub_of = np.array([int(t[1]) for t in subs], dtype=np.int64)
+            sub_of = _ints(subs)
             sl, sub_of = sl[~word], sub_of[~word]
             first_on_line = np.concatenate(([True], sl[1:] != sl[:-1]))
             sub_line[sl[first_on_line]] = sub_of[first_on_line]
