@@ -615,11 +615,11 @@ class _Scan:
         g0 = self.line0
         # Owner of a data line: the last header above it (base - 1 is the previous block's
         # last header), unless a line of other text lies between them.
-        k = np.searchsorted(hdr_l, data_l) - 1
+        k = np.cumsum(np.bincount(hdr_l, minlength=nlines))[data_l] - 1  # headers above, - 1
         owner = np.where(k >= 0, base + k, base - 1)
         hl, oln = g0 + hdr_l, g0 + other_l
         h_line = np.where(k >= 0, hl[np.maximum(k, 0)] if hl.size else 0, self.last_header_line)
-        j = np.searchsorted(other_l, data_l) - 1
+        j = np.cumsum(other)[data_l] - 1
         o_line = np.where(j >= 0, oln[np.maximum(j, 0)] if oln.size else 0, self.last_other_line)
         owned = (owner >= 0) & (h_line > o_line)
         if nh:
