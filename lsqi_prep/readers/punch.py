@@ -64,8 +64,8 @@ _NAMES = (("T1", "T2", "T3"), ("R1", "R2", "R3"))
 _CHUNK_BYTES = 1 << 23
 #: Bytes of each row of a piece's matrix that can be read: the last field's words end there.
 _WORDS_END = _FIELD_START + 2 * _FIELD_W + 21
-#: Values per band of the mode-shape matrix written at a time (4 MB: stays in cache).
-_BAND_VALUES = 1 << 19
+#: Values per band of the mode-shape matrix written at a time (1 MB: stays in cache).
+_BAND_VALUES = 1 << 17
 #: Rows per batch when building the character matrix of lines of uneven length.
 _BATCH = 1 << 15
 
@@ -645,19 +645,23 @@ class _Parser:
 
 def _fill(shapes: np.ndarray, cols: list, mask: np.ndarray, per_point: np.ndarray) -> None:
     """Write each mode's (points, 6) values (rows ``idx`` of them, in order) into its column
-    of ``shapes``, the DOFs of ``mask``; a band of points at a time, so that the band of
-    ``shapes`` stays in cache while every column is written."""
+    of ``shapes``, the DOFs of ``mask``; a band of points at a time: each mode's band is
+    copied into one row of a small buffer, which is written into the band of ``shapes``
+    transposed, in one assignment."""
     n = mask.shape[0]
     step = max(64, _BAND_VALUES // max(6 * len(cols), 1))
     dof0 = np.concatenate(([0], np.cumsum(per_point)))
+    buf = np.empty((len(cols), 6 * min(step, n)))
     for p0 in range(0, n, step):
         p1 = min(p0 + step, n)
-        band = shapes[int(dof0[p0]) : int(dof0[p1])]
+        r0, r1 = int(dof0[p0]), int(dof0[p1])
+        t = buf[:, : r1 - r0]
         m = mask[p0:p1]
         full = bool(m.all())
         for j, (vals, idx) in enumerate(cols):
             v = vals[p0:p1] if isinstance(idx, slice) else vals[idx[p0:p1]]
-            band[:, j] = v.reshape(-1) if full else v[m]
+            t[j] = v.reshape(-1) if full else v[m]
+        shapes[r0:r1] = t.T
 
 
 def _few(a: np.ndarray, n: int = 8) -> str:
