@@ -460,7 +460,7 @@ def _collect(cards):
     return grids, specs, unsupported
 
 
-def _grid_frame_error(g: _Grid, gid: int, field: str, cid: int, specs, unres, unsupported):
+def _grid_frame_error(g: _Grid, gid: int, field: str, cid: int, unres, unsupported):
     i = 1 if field == "CP" else 5
     if cid in unres:
         why = f"it cannot be resolved: {unres[cid]}"
@@ -492,7 +492,7 @@ def _resolve(specs: dict[int, _FrameSpec], grids: dict[int, _Grid], unsupported)
             for g in s.grids:
                 cp = grids[g].cp
                 if cp and cp not in specs:
-                    raise _grid_frame_error(grids[g], g, "CP", cp, specs, unres, unsupported)
+                    raise _grid_frame_error(grids[g], g, "CP", cp, unres, unsupported)
         else:
             if s.rid and s.rid not in specs:
                 why = (
@@ -579,7 +579,7 @@ def _build(cards, files) -> Geometry:
         g = grids[gid]
         for field, cid in (("CP", g.cp), ("CD", g.cd)):
             if cid not in frames and not (field == "CD" and cid == -1):
-                raise _grid_frame_error(g, gid, field, cid, specs, unres, unsupported)
+                raise _grid_frame_error(g, gid, field, cid, unres, unsupported)
         local[k] = g.x
         cp[k], cd[k], seid[k] = g.cp, g.cd, g.seid
         ps.append(g.ps or "")

@@ -44,7 +44,7 @@ def _open(source):
     return open(path, newline="", encoding="utf-8"), path, file_sha256(path), True
 
 
-def _rows(f, name):
+def _rows(f):
     """Yield ``(line_number, fields)`` for non-comment, non-blank lines; collect metadata."""
     meta = {}
     lines = []
@@ -85,7 +85,7 @@ def read(source, *, points=None) -> list[ModeSet]:
     """Read every subcase of a mode-set CSV file (path or text buffer)."""
     f, name, sha, close = _open(source)
     try:
-        meta, rows = _rows(f, name)
+        meta, rows = _rows(f)
     finally:
         if close:
             f.close()
