@@ -27,6 +27,7 @@ from lsqi_prep.readers import f06
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # also when loaded by file path
 from timing import compare as _compare  # noqa: E402
 from timing import hash_cpu as _hash_cpu  # noqa: E402
+from timing import ratios as _ratios  # noqa: E402
 from timing import timed as _timed  # noqa: E402
 
 LINES_PER_PAGE = 50
@@ -128,11 +129,12 @@ def baseline_read(path: Path) -> dict:
     return {m: (np.array(p), np.array(v)) for m, (p, v) in out.items()}
 
 
-def run(tmpdir, size_mb: float = 200, rounds: int = 2) -> dict:
+def run(tmpdir, size_mb: float = 200, rounds: int = 3) -> dict:
     """Generate, time and compare; return the figures (MB/s, ratio, peak MiB of the filter).
 
     Times are the best of ``2 * rounds`` reads with the reader and ``rounds`` with the
-    baseline, interleaved (see :func:`_compare`); the medians are given too.
+    baseline, interleaved (see :func:`_compare`); the medians are given too, and the ratio of
+    each round (``speedup_*_rounds``).
     """
     path = Path(tmpdir) / "bench_modes.f06"
     layout = generate(path, size_mb)
@@ -177,6 +179,8 @@ def run(tmpdir, size_mb: float = 200, rounds: int = 2) -> dict:
         "speedup_wall": round(t["base_wall"] / t["fast_wall"], 1),
         "speedup_cpu": round(t["base_cpu"] / t["fast_cpu"], 1),
         "speedup_cpu_median": round(t["base_cpu_median"] / t["fast_cpu_median"], 1),
+        "speedup_wall_rounds": _ratios(t["wall_ratios"]),
+        "speedup_cpu_rounds": _ratios(t["cpu_ratios"]),
         "sha256_cpu_s": round(_hash_cpu(path), 3),
         "filter_60_points_wall_s": round(t_filter, 3),
         "filter_60_points_cpu_s": round(c_filter, 3),

@@ -26,6 +26,7 @@ from lsqi_prep.readers import punch
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # also when loaded by file path
 from timing import compare as _compare  # noqa: E402
 from timing import hash_cpu as _hash_cpu  # noqa: E402
+from timing import ratios as _ratios  # noqa: E402
 
 _HEADER = (
     "$TITLE   = SYNTHETIC MODES FOR THE PUNCH READER BENCHMARK",
@@ -179,7 +180,7 @@ def _peak(fn) -> int:
         tracemalloc.stop()
 
 
-def run(tmpdir, size_mb: float = 200, *, rounds: int = 2) -> dict:
+def run(tmpdir, size_mb: float = 200, *, rounds: int = 3) -> dict:
     """Generate a punch file of ``size_mb`` MB in ``tmpdir`` and time both readers.
 
     Times are the best of ``2 * rounds`` reads with the reader and ``rounds`` with the
@@ -191,7 +192,8 @@ def run(tmpdir, size_mb: float = 200, *, rounds: int = 2) -> dict:
         ``size_mb`` (actual), ``n_modes``, ``n_points``, ``timing`` and ``load_avg_1min``
         (how it was measured), ``reader_s`` and ``baseline_s`` (best wall-clock seconds),
         ``reader_mb_s``, ``baseline_mb_s``, ``speedup``, the same in CPU seconds
-        (``*_cpu_*``, steadier on a shared machine; ``*_median`` the medians), ``agree``
+        (``*_cpu_*``, steadier on a shared machine; ``*_median`` the medians,
+        ``speedup_*_rounds`` the ratio of each round), ``agree``
         (both readers give identical arrays), ``peak_filtered_mb`` (peak traced memory
         reading 60 points), ``peak_full_mb`` (reading everything) and ``sha256_cpu_s`` (the
         part of the reader's CPU time that goes to the file's digest, which the baseline
@@ -235,6 +237,8 @@ def run(tmpdir, size_mb: float = 200, *, rounds: int = 2) -> dict:
         "reader_cpu_s_median": round(t["fast_cpu_median"], 3),
         "baseline_cpu_s_median": round(t["base_cpu_median"], 3),
         "speedup_cpu_median": round(t["base_cpu_median"] / t["fast_cpu_median"], 1),
+        "speedup_wall_rounds": _ratios(t["wall_ratios"]),
+        "speedup_cpu_rounds": _ratios(t["cpu_ratios"]),
         "sha256_cpu_s": round(_hash_cpu(path), 3),
         "agree": bool(agree),
         "peak_filtered_mb": round(peak_filtered / 1e6, 1),

@@ -33,11 +33,13 @@ def compare(fast, base, rounds: int, fast_per_round: int = 2) -> dict:
 
     The figures are the best (least) wall and CPU seconds of each over its calls: load from
     other processes only ever adds time, so the least is the steadiest estimate of either
-    reader's own cost (the convention of ``timeit``).  Also gives the medians and the 1-minute
-    load average before and after.
+    reader's own cost (the convention of ``timeit``).  Also gives the medians, the 1-minute
+    load average before and after, and the ratio of each round (``base`` over the quicker
+    ``fast`` call of the same round; ``wall_ratios`` and ``cpu_ratios``), which shows how far
+    the ratio moves within one run.
     """
     times: dict = {"fast": [], "base": []}
-    out: dict = {"load_before": os.getloadavg()[0]}
+    out: dict = {"load_before": os.getloadavg()[0], "wall_ratios": [], "cpu_ratios": []}
     for _ in range(rounds):
         for _ in range(fast_per_round):
             out["fast"] = None  # each run starts without the last one's result in memory
@@ -46,6 +48,9 @@ def compare(fast, base, rounds: int, fast_per_round: int = 2) -> dict:
         out["base"] = None
         w, c, out["base"] = timed(base)
         times["base"].append((w, c))
+        this = times["fast"][-fast_per_round:]
+        out["wall_ratios"].append(w / min(x[0] for x in this))
+        out["cpu_ratios"].append(c / min(x[1] for x in this))
     out["load_after"] = os.getloadavg()[0]
     for k, v in times.items():
         wall, cpu = zip(*v, strict=True)
@@ -54,3 +59,8 @@ def compare(fast, base, rounds: int, fast_per_round: int = 2) -> dict:
         out[k + "_wall_median"] = statistics.median(wall)
         out[k + "_cpu_median"] = statistics.median(cpu)
     return out
+
+
+def ratios(values) -> str:
+    """Per-round ratios as printed: ``"5.8, 6.1, 6.0"``."""
+    return ", ".join(f"{v:.1f}" for v in values)

@@ -637,3 +637,19 @@ def test_parse_field_words_names_the_bad_field(bad):
     with pytest.raises(FortranFloatError) as e:
         parse_field_words(*_words([" 1.000000E+00  ", bad, " 2.0           "]))
     assert e.value.index == 1 and e.value.text == bad.strip()
+
+
+def test_benchmark_file_reads_the_same_with_both_readers(tmp_path):
+    """The benchmark's generated f06 (real page layout) gives the same numbers with the reader
+    and the line-by-line baseline (``run`` raises otherwise), and the 60-point filter keeps 60
+    points (speed: make bench)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "benchmarks" / "bench_f06.py"
+    spec = importlib.util.spec_from_file_location("bench_f06", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    res = mod.run(tmp_path, 2, rounds=1)
+    assert res["file_mb"] >= 2 and res["n_modes"] == 20
+    assert len(res["speedup_cpu_rounds"].split(", ")) == 1
