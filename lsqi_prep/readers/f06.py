@@ -16,7 +16,7 @@ its vectors.  Complex eigenvector tables are ignored next to real ones and refus
 
 How
 ---
-The file is mapped and scanned in blocks of whole lines (1 MB).  Per block, every line is
+The file is mapped and scanned in blocks of whole lines (2 MB).  Per block, every line is
 classified at once with numpy: a vector data line has a fixed signature in columns 1-26, tested
 as 8-byte words, which also give the point id.  The other lines are joined into one short text
 in which the regular expressions find the headers, the ``EIGENVALUE =`` and ``SUBCASE`` labels
@@ -76,7 +76,7 @@ _COMPONENTS = ("T1", "T2", "T3", "R1", "R2", "R3")
 _FIRST_FIELD = 26  # 0-based column where the T1 field starts
 _FIELD_W = 15
 _LINE_W = _FIRST_FIELD + 6 * _FIELD_W  # 116: end of the R3 field
-_CHUNK = 1 << 20  # bytes per block: bounds the temporary arrays
+_CHUNK = 1 << 21  # bytes per block: bounds the temporary arrays
 _G, _S, _E = (ord(c) for c in "GSE")
 _SP = 32
 _TYPE_NAMES = np.array(["G", "S", "E"], dtype="<U1")
