@@ -689,20 +689,25 @@ class _Piece:
     def fields(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Fast-path values and where they hold, (k, 3) each, of the three fields of ``rows``.
 
-        Each field is read as three words gathered from the text (see
-        :func:`._fortran.parse_e18_words`).
+        The rows are copied out of the text whole (one contiguous copy each, cheaper than
+        gathering the words one by one), and each field is read as three words of the copy
+        (see :func:`._fortran.parse_e18_words`).
         """
+        if not rows.size:
+            return np.empty((0, 3)), np.empty((0, 3), dtype=bool)
         n = self.m.shape[0]
-        words = []
-        for off in (0, 5, 13):
-            view = np.ndarray(
-                (n, 3),
+        text = np.ndarray((n, _WORDS_END), np.uint8, buffer=self.flat, strides=(self.stride, 1))
+        lines = text[rows]
+        words = [
+            np.ndarray(
+                (rows.size, 3),
                 "<u8",
-                buffer=self.flat,
+                buffer=lines,
                 offset=_FIELD_START + off,
-                strides=(self.stride, _FIELD_W),
+                strides=(_WORDS_END, _FIELD_W),
             )
-            words.append(view[rows])
+            for off in (0, 5, 13)
+        ]
         return parse_e18_words(*words)
 
 
