@@ -590,6 +590,9 @@ def test_parse_field_words_row_width_blanks_past_the_line():
     vals, present = parse_field_words(w0.reshape(1, 4), w1.reshape(1, 4), [34])
     assert vals.tolist() == [[1.0, -0.0025, 0.0, 0.0]]
     assert present.tolist() == [[True, True, True, False]]
+    # A row that ends before its first field (or before the column the fields start in).
+    vals, present = parse_field_words(np.stack([w0, w0]), np.stack([w1, w1]), np.array([0, -5]))
+    assert vals.tolist() == [[0.0] * 4] * 2 and not present.any()
 
 
 @pytest.mark.parametrize("base", [" 1.234567E+05  ", "-9.876543E-12  ", " 0.0           "])

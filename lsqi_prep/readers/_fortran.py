@@ -418,7 +418,7 @@ def parse_field_words(w0: np.ndarray, w1: np.ndarray, row_width=None) -> tuple:
             rw = row_width[i:j]
             k0 = max(int(rw.min(initial=15 * k)) // 15, 0)  # the first field a row ends in
             if k0 < k:  # blank the columns past the text, in that field and the ones after
-                r = np.minimum(rw, 15 * k)
+                r = np.clip(rw, 0, 15 * k)  # a row may end before its first field
                 keep0, fill0, keep1, fill1 = (t[:, k0:] for t in _blanking(k))
                 for c, keep, fill in ((c0, keep0, fill0), (c1, keep1, fill1)):
                     part = c[:, k0:]
