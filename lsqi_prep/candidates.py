@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .arrays import frozen
 from .errors import ManifestError, ReadError, SelectionError
 
 _SHOW = 8  # ids shown per model in error messages
@@ -48,12 +49,6 @@ class CandidateSet:
     xyz: np.ndarray | None
     missing: tuple
     components: tuple
-
-
-def _frozen(a):
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
 
 
 def _ids(values, field: str) -> np.ndarray:
@@ -302,7 +297,7 @@ def build_candidates(
                 f"{lack_forced[:_SHOW].tolist()}"
             )
         if lack.size:
-            missing.append((name, _frozen(lack)))
+            missing.append((name, frozen(lack)))
         kept = np.setdiff1d(kept, lack)
 
     if kept.size < max(1, int(min_points)):
@@ -325,10 +320,10 @@ def build_candidates(
         pos = np.clip(pos, 0, max(gp.size - 1, 0))
         found = gp.size > 0 and np.all(gp[order[pos]] == kept)
         if found:
-            out_xyz = _frozen(gx[order[pos]])
+            out_xyz = frozen(gx[order[pos]])
     return CandidateSet(
-        point_ids=_frozen(kept),
-        forced=_frozen(forced),
+        point_ids=frozen(kept),
+        forced=frozen(forced),
         xyz=out_xyz,
         missing=tuple(missing),
         components=comps,

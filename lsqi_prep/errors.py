@@ -7,6 +7,15 @@ or field, what was expected and what was found.  The CLI maps them to exit codes
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
+
+def listed(values: Iterable, limit: int = 8) -> str:
+    """``"1, 2, 3 (and 7 more)"``: at most ``limit`` values of a list for a message."""
+    values = [v.item() if hasattr(v, "item") else v for v in values]
+    more = f" (and {len(values) - limit} more)" if len(values) > limit else ""
+    return ", ".join(str(v) for v in values[:limit]) + more
+
 
 class LsqiError(Exception):
     """Base class of all lsqi-prep errors."""

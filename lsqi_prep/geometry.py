@@ -35,7 +35,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .errors import SelectionError
+from .arrays import frozen
+from .errors import SelectionError, listed
 from .modeset import ModeSet
 
 #: Frame types: rectangular, cylindrical, spherical.
@@ -50,11 +51,6 @@ _AXIS_RTOL = 1e-10
 # Rotation matrices must be orthonormal to this tolerance (they come from normalized
 # cross products, or from a caller).
 _ORTHO_TOL = 1e-9
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -100,8 +96,8 @@ class Frame:
                 f"(found |R^T R - I| = {err:.3g}, det = {np.linalg.det(rot):.6g})"
             )
         object.__setattr__(self, "cid", int(self.cid))
-        object.__setattr__(self, "origin", _frozen(origin))
-        object.__setattr__(self, "rotation", _frozen(rot))
+        object.__setattr__(self, "origin", frozen(origin))
+        object.__setattr__(self, "rotation", frozen(rot))
 
     @classmethod
     def from_points(cls, cid: int, kind: str, a, b, c) -> Frame:
@@ -314,7 +310,7 @@ class Geometry:
             ("ps", ps),
             ("seid", seid),
         ):
-            set_(self, name, _frozen(v))
+            set_(self, name, frozen(v))
         set_(self, "frames", types.MappingProxyType(frames))
         set_(self, "files", tuple(str(f) for f in self.files))
         set_(self, "unresolved_frames", types.MappingProxyType(dict(self.unresolved_frames)))
@@ -390,9 +386,7 @@ class Geometry:
 
 def _list(ids, limit: int = 10) -> str:
     ids = [int(i) for i in ids]
-    shown = ", ".join(str(i) for i in ids[:limit])
-    more = f" (and {len(ids) - limit} more)" if len(ids) > limit else ""
-    return f"{len(ids)} grid(s) {shown}{more}"
+    return f"{len(ids)} grid(s) {listed(ids, limit)}"
 
 
 _MISSING = ("error", "assume-basic")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import SelectionError
+from .errors import SelectionError, listed
 
 
 def choose_gridpoints(man, loaded) -> tuple[list[int], dict]:
@@ -28,9 +28,8 @@ def _explicit(ids, loaded) -> list[int]:
         have.update(lm.modes.point_ids.tolist())
     missing = [p for p in ids if p not in have]
     if missing:
-        more = f" (and {len(missing) - 10} more)" if len(missing) > 10 else ""
         raise SelectionError(
             f"gridpoints: {len(missing)} listed id(s) are in none of the models: "
-            f"{missing[:10]}{more}"
+            f"{listed(missing, 10)}"
         )
     return [int(p) for p in np.asarray(ids, dtype=np.int64)]

@@ -37,6 +37,7 @@ from types import MappingProxyType
 import numpy as np
 import scipy.linalg
 
+from .arrays import frozen
 from .errors import LsqiError, NumericalError
 
 __all__ = [
@@ -263,11 +264,6 @@ class FactorChecks:
     def ok(self) -> bool:
         """True when no finding of severity ``"error"`` (default thresholds)."""
         return not any(f.severity == "error" for f in self.findings())
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -534,11 +530,11 @@ def gsvd_factors(A: np.ndarray, w: np.ndarray) -> GsvdFactors:
     U, c, s, X, V = _gsvd(A, w)
     checks = factor_checks(A, w, U, c, s, X, V)
     return GsvdFactors(
-        U=_frozen(U),
-        c=_frozen(c),
-        s=_frozen(s),
-        X=_frozen(X),
-        V=_frozen(V),
-        w=_frozen(w.copy()),
+        U=frozen(U),
+        c=frozen(c),
+        s=frozen(s),
+        X=frozen(X),
+        V=frozen(V),
+        w=frozen(w.copy()),
         checks=checks,
     )

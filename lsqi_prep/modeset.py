@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import NumericalError, SelectionError
+from .arrays import frozen
+from .errors import NumericalError, SelectionError, listed
 
 #: Point types as Nastran prints them: grid, scalar, extra point.
 POINT_TYPES = ("G", "S", "E")
@@ -55,11 +56,6 @@ def file_sha256(path: str | Path, chunk: int = 1 << 22) -> str:
         while block := f.read(chunk):
             h.update(block)
     return h.hexdigest()
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -136,7 +132,7 @@ class ModeSet:
                 v = np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
                 if v.size != n_modes:
                     raise ValueError(f"{name}: expected {n_modes} entries, found {v.size}")
-                set_(self, name, _frozen(v))
+                set_(self, name, frozen(v))
         for name, v in (
             ("point_ids", point_ids),
             ("point_types", point_types),
@@ -145,7 +141,7 @@ class ModeSet:
             ("mode_ids", mode_ids),
             ("eigenvalues", eigenvalues),
         ):
-            set_(self, name, _frozen(v))
+            set_(self, name, frozen(v))
 
     # ------------------------------------------------------------------ derived quantities
     @property
@@ -216,11 +212,9 @@ class ModeSet:
         ok = found & (keys[rows] == want) if found else np.zeros(want.size, bool)
         if not np.all(ok):
             missing = dofs[~ok]
-            shown = ", ".join(f"{p}.{c}" for p, c in missing[:8])
-            more = f" (and {len(missing) - 8} more)" if len(missing) > 8 else ""
             raise SelectionError(
                 f"{self.describe()}: {len(missing)} DOF(s) (point.component) not in the mode set: "
-                f"{shown}{more}"
+                + listed(f"{p}.{c}" for p, c in missing)
             )
         return rows
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SelectionError
+from .errors import SelectionError, listed
 from .lsqi import CASES, SecularProblem
 
 METHODS = ("lsqi", "pinv", "direct", "zero")
@@ -79,10 +79,9 @@ class Model:
             i = keys.get((int(p), int(c)))
             (missing.append(f"{p}.{c}") if i is None else rows.append(i))
         if missing:
-            more = f" (and {len(missing) - 8} more)" if len(missing) > 8 else ""
             raise SelectionError(
                 f"model {self.name!r} lacks {len(missing)} of the target's DOFs "
-                f"(point.component): {', '.join(missing[:8])}{more}; a transition needs every "
+                f"(point.component): {listed(missing)}; a transition needs every "
                 "target DOF in the source"
             )
         return np.asarray(rows, dtype=np.int64)

@@ -45,6 +45,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 
+from .arrays import frozen
 from .errors import SelectionError
 
 #: Default components: the two lateral translations.
@@ -233,12 +234,6 @@ class SelectionResult:
         }
 
 
-def _frozen(a):
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
-
-
 # --------------------------------------------------------------------------- argument checks
 def _check_blocks(blocks) -> list[np.ndarray]:
     if isinstance(blocks, np.ndarray):
@@ -324,9 +319,9 @@ def _quality_from_svals(svals: list[np.ndarray], ks: list[int], n_points, n_rows
     return FitQuality(
         n_points=int(n_points),
         n_rows=int(n_rows),
-        cond=_frozen(np.array(cond)),
-        sigma_min=_frozen(np.array(smin)),
-        log_det=_frozen(np.array(ld)),
+        cond=frozen(np.array(cond)),
+        sigma_min=frozen(np.array(smin)),
+        log_det=frozen(np.array(ld)),
     )
 
 
@@ -395,8 +390,8 @@ def random_baseline(blocks, count: int, n_sets: int, rng: np.random.Generator) -
         cond[i] = _quality_from_svals([_svals(b, idx) for b in blocks], ks, 0, 0).cond
     worst = cond.max(axis=1)
     return RandomBaseline(
-        cond=_frozen(cond),
-        worst_cond=_frozen(worst),
+        cond=frozen(cond),
+        worst_cond=frozen(worst),
         best_worst_cond=float(worst.min()),
         median_worst_cond=float(np.median(worst)),
     )
@@ -1125,16 +1120,16 @@ def select_points(
         raise SelectionError(f"xyz: expected {n} rows (candidates), found {coord.size}")
     even = evenly_spaced(n, m, coord)
     return SelectionResult(
-        point_ids=_frozen(pids[order]),
-        index=_frozen(order),
+        point_ids=frozen(pids[order]),
+        index=frozen(order),
         method=method,
         stop=stop,
         refined=refined,
-        forced=_frozen(forced_ids),
+        forced=frozen(forced_ids),
         model_names=names,
         chosen=fit_quality(blocks, order),
         before_refinement=greedy_quality,
         all_candidates=fit_quality(blocks, np.arange(n)),
         evenly_spaced=fit_quality(blocks, even),
-        evenly_spaced_ids=_frozen(pids[even]),
+        evenly_spaced_ids=frozen(pids[even]),
     )

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LsqiError, ReadError
+from ..errors import LsqiError, ReadError, listed
 from ..modeset import ModeSet
 from .config import CheckConfig
 from .findings import ERROR, WARNING, Collector
@@ -44,12 +44,6 @@ MODESET_CODES = (
     "MS012-duplicate",
 )
 GRIDPOINT_CODES = ("GP001-missing", "GP002-rows", "GP003-rank", "GP004-cond")
-
-
-def _ids(values, limit: int = 8) -> str:
-    values = [int(v) for v in values]
-    more = f" (and {len(values) - limit} more)" if len(values) > limit else ""
-    return ", ".join(str(v) for v in values[:limit]) + more
 
 
 def model_label(file: str, ms: ModeSet, n_sets: int) -> str:
@@ -141,7 +135,7 @@ def _duplicates(ms: ModeSet, out: Collector, at: dict) -> None:
             key = "points" if what == "point" else "modes"
             out.add(
                 "MS012-duplicate",
-                f"{what} id(s) {_ids(u[counts > 1])} appear more than once",
+                f"{what} id(s) {listed(u[counts > 1])} appear more than once",
                 value=int(np.sum(counts > 1)),
                 **{key: u[counts > 1]},
                 **at,
@@ -157,8 +151,8 @@ def _nonfinite(ms: ModeSet, out: Collector, at: dict) -> bool:
         points = np.unique(ms.dofs[np.any(bad, axis=1), 0])
         out.add(
             "MS002-nonfinite",
-            f"{int(bad.sum())} non-finite shape value(s) in mode(s) {_ids(modes)} at "
-            f"point(s) {_ids(points)}",
+            f"{int(bad.sum())} non-finite shape value(s) in mode(s) {listed(modes)} at "
+            f"point(s) {listed(points)}",
             modes=modes,
             points=points,
             value=int(bad.sum()),
@@ -169,7 +163,7 @@ def _nonfinite(ms: ModeSet, out: Collector, at: dict) -> bool:
         ok = False
         out.add(
             "MS002-nonfinite",
-            f"non-finite eigenvalue(s) for mode(s) {_ids(ms.mode_ids[bad])}",
+            f"non-finite eigenvalue(s) for mode(s) {listed(ms.mode_ids[bad])}",
             modes=ms.mode_ids[bad],
             value=int(bad.sum()),
             **at,
@@ -180,7 +174,7 @@ def _nonfinite(ms: ModeSet, out: Collector, at: dict) -> bool:
         if v is not None and np.any(np.isinf(v)):
             out.add(
                 "MS002-nonfinite",
-                f"infinite {name.replace('_', ' ')} for mode(s) {_ids(ms.mode_ids[np.isinf(v)])}",
+                f"infinite {name.replace('_', ' ')} for mode(s) {listed(ms.mode_ids[np.isinf(v)])}",
                 modes=ms.mode_ids[np.isinf(v)],
                 value=int(np.isinf(v).sum()),
                 **at,
@@ -198,7 +192,7 @@ def _rigid(ms: ModeSet, out: Collector, at: dict, c) -> None:
     first = f"{elastic.min():.6g} Hz" if elastic.size else "none"
     out.add(
         "MS005-rigid",
-        f"{n} rigid-body mode(s) ({_ids(ms.mode_ids[rigid])}), up to {f[rigid].max():.3g} Hz;"
+        f"{n} rigid-body mode(s) ({listed(ms.mode_ids[rigid])}), up to {f[rigid].max():.3g} Hz;"
         f" first elastic frequency {first}",
         modes=ms.mode_ids[rigid],
         value=n,
@@ -225,7 +219,7 @@ def _masses(ms: ModeSet, out: Collector, at: dict, c, noise: float, declared: bo
         miss = ms.mode_ids[~known]
         out.add(
             "MS007-mass-unknown",
-            f"generalized mass unknown for mode(s) {_ids(miss)} and the modes are not "
+            f"generalized mass unknown for mode(s) {listed(miss)} and the modes are not "
             f"declared mass-normalized (normalization {ms.normalization!r}); give a "
             "companion eigenvalue source or state mass_normalized: true in the manifest",
             modes=miss,
@@ -238,7 +232,7 @@ def _masses(ms: ModeSet, out: Collector, at: dict, c, noise: float, declared: bo
     if np.any(nonpos):
         out.add(
             "MS010-mass-nonpositive",
-            f"generalized mass <= 0 for mode(s) {_ids(ms.mode_ids[nonpos])} (smallest "
+            f"generalized mass <= 0 for mode(s) {listed(ms.mode_ids[nonpos])} (smallest "
             f"{gm[nonpos].min():.7g}); expected > 0",
             modes=ms.mode_ids[nonpos],
             value=float(gm[nonpos].min()),
@@ -255,7 +249,7 @@ def _masses(ms: ModeSet, out: Collector, at: dict, c, noise: float, declared: bo
             out.add(
                 "MS008-mass-unit",
                 f"mass-normalized ({why}) but |m_gen - 1| > {tol:g} for mode(s) "
-                f"{_ids(ms.mode_ids[off])} (worst: mode {ms.mode_ids[j]}, m_gen = "
+                f"{listed(ms.mode_ids[off])} (worst: mode {ms.mode_ids[j]}, m_gen = "
                 f"{gm[j]:.7g})",
                 modes=ms.mode_ids[off],
                 value=float(dev[j]),
@@ -287,7 +281,7 @@ def _masses(ms: ModeSet, out: Collector, at: dict, c, noise: float, declared: bo
             out.add(
                 "MS011-stiffness",
                 f"generalized stiffness differs from eigenvalue x generalized mass for "
-                f"mode(s) {_ids(ms.mode_ids[bad])} (worst: mode {ms.mode_ids[j]}, k_gen = "
+                f"mode(s) {listed(ms.mode_ids[bad])} (worst: mode {ms.mode_ids[j]}, k_gen = "
                 f"{gk[j]:.7g}, eigenvalue x m_gen = {prod[j]:.7g})",
                 modes=ms.mode_ids[bad],
                 value=float(rel[j]),
@@ -318,7 +312,7 @@ def check_printed(
     if absent:
         out.add(
             "MS004-printed",
-            f"mode(s) {_ids(absent)} have vectors but no row in the eigenvalue table",
+            f"mode(s) {listed(absent)} have vectors but no row in the eigenvalue table",
             severity=WARNING,
             modes=absent,
             **at,
@@ -340,7 +334,7 @@ def check_printed(
             ids = ms.mode_ids[mine][bad]
             out.add(
                 "MS004-printed",
-                f"{what} for mode(s) {_ids(ids)} (worst: mode {ms.mode_ids[mine][j]}, "
+                f"{what} for mode(s) {listed(ids)} (worst: mode {ms.mode_ids[mine][j]}, "
                 f"{a[j]:.7g} vs {b[j]:.7g}; relative tolerance {rtol:g})",
                 modes=ids,
                 value=float(err[j] / max(abs(a[j]), abs(b[j]), 1e-300)),
@@ -451,7 +445,7 @@ def _rank_and_cond(A, mode_ids, out, config, at, points) -> None:
         out.add(
             "GP003-rank",
             f"rank {rank} at the selected DOFs, expected {k} (one per mode); mode(s) "
-            f"{_ids(involved)} cannot be told apart there: choose other gridpoints",
+            f"{listed(involved)} cannot be told apart there: choose other gridpoints",
             modes=involved,
             points=points,
             value=rank,
@@ -512,7 +506,7 @@ def check_geometry(
         out.add(
             "GP005-geometry",
             f"{int((~found).sum())} selected grid(s) not in the geometry "
-            f"({', '.join(geometry.files) or '<memory>'}): {_ids(sel[~found])}",
+            f"({', '.join(geometry.files) or '<memory>'}): {listed(sel[~found])}",
             points=sel[~found],
             value=int((~found).sum()),
             **at,
@@ -523,7 +517,7 @@ def check_geometry(
         out.add(
             "MS013-frame",
             f"{missing.size} grid(s) of the mode set are not in the geometry, so their "
-            f"output frames (CD) are unknown: {_ids(missing)}",
+            f"output frames (CD) are unknown: {listed(missing)}",
             points=missing,
             value=int(missing.size),
             **at,

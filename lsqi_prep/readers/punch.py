@@ -49,7 +49,7 @@ import traceback
 
 import numpy as np
 
-from ..errors import ReadError, SelectionError
+from ..errors import ReadError, SelectionError, listed
 from ..modeset import ModeSet, Provenance
 from . import register
 from ._fortran import FortranFloatError, parse_char_matrix, parse_e18_words, parse_float
@@ -627,13 +627,13 @@ class _Parser:
         extra = np.setdiff1d(r["pid"], ref["pid"])
         parts = [f"{r['n']} points where mode {ref['mode']} has {ref['n']}"]
         if lost.size:
-            parts.append(f"missing {_few(lost)}")
+            parts.append(f"missing {listed(lost)}")
         if extra.size:
-            parts.append(f"extra {_few(extra)}")
+            parts.append(f"extra {listed(extra)}")
         if not lost.size and not extra.size:
             u, c = np.unique(r["pid"], return_counts=True)
             if np.any(c > 1):
-                parts.append(f"given twice: {_few(u[c > 1])}")
+                parts.append(f"given twice: {listed(u[c > 1])}")
             else:
                 parts.append("the differing points lie outside the points= selection")
         raise self.error(
@@ -662,11 +662,6 @@ def _fill(shapes: np.ndarray, cols: list, mask: np.ndarray, per_point: np.ndarra
             v = vals[p0:p1] if isinstance(idx, slice) else vals[idx[p0:p1]]
             t[j] = v.reshape(-1) if full else v[m]
         shapes[r0:r1] = t.T
-
-
-def _few(a: np.ndarray, n: int = 8) -> str:
-    s = ", ".join(str(v) for v in a[:n].tolist())
-    return s + (f" (and {a.size - n} more)" if a.size > n else "")
 
 
 @dataclasses.dataclass
