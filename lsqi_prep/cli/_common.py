@@ -12,7 +12,7 @@ import sys
 
 import click
 
-from .errors import LsqiError
+from ..errors import LsqiError
 
 #: 0 success, 1 findings (validate, check), 2 bad input or usage, 3 internal error.
 EXIT_OK, EXIT_FINDINGS, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3

@@ -16,9 +16,9 @@ import math
 import click
 import numpy as np
 
-from .cliutil import guarded
-from .errors import LsqiError
-from .select import METHODS, random_baseline
+from ..errors import LsqiError
+from ..select import METHODS, random_baseline
+from ._common import guarded
 
 
 def _num(v):
@@ -133,7 +133,7 @@ def _text(doc: dict) -> str:
 
 def write_id_file(path, point_ids, header: list[str]) -> None:
     """Write ids one per line after ``#`` comment lines (the format of ``gridpoints.file``)."""
-    from .atomic import atomic_text
+    from ..atomic import atomic_text
 
     with atomic_text(path) as f:
         for h in header:
@@ -270,8 +270,8 @@ def pick(
     every model has with the manifest's components.  The command-line candidate options
     replace the manifest's (--exclude and --force add to them).
     """
-    from .manifest import load_manifest
-    from .select_build import auto_options, load_models, pick_for_manifest
+    from ..manifest import load_manifest
+    from ..select_build import auto_options, load_models, pick_for_manifest
 
     if count is not None and cond_below is not None:
         raise click.UsageError("give --count or --cond-below, not both")
@@ -286,7 +286,7 @@ def pick(
     if all_points:
         opts = dataclasses.replace(opts, pool=None)
     if ids_file is not None:
-        from .candidates import read_id_file
+        from ..candidates import read_id_file
 
         opts = dataclasses.replace(opts, pool=tuple(int(i) for i in read_id_file(ids_file)))
     if exclude:
@@ -306,8 +306,8 @@ def pick(
     )
     doc = pick_report(p, base, manifest=str(manifest), seed=seed)
     if plot is not None:
-        from .atomic import atomic_path
-        from .select_plot import plot_selection
+        from ..atomic import atomic_path
+        from ..select_plot import plot_selection
 
         with atomic_path(plot, suffix=".png") as tmp:
             plot_selection(

@@ -1,0 +1,52 @@
+"""``check``: the CI gate over mode-set files, model sets and tables."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from ..atomic import atomic_text
+from ..check import run_checks
+from ._common import guarded
+
+
+@click.command()
+@click.argument("files", nargs=-1, type=click.Path(dir_okay=False))
+@click.option(
+    "--manifest",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Check the manifest's models as a model set (and their sources as files).",
+)
+@click.option(
+    "--config",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Thresholds (YAML; default: the documented defaults).",
+)
+@click.option("--json", "as_json", is_flag=True, help="One JSON document on stdout.")
+@click.option(
+    "--junit",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Also write JUnit XML (one test case per file and check) to this file.",
+)
+@click.option("--strict", is_flag=True, help="Warnings fail the check too.")
+@click.option("--quiet", "-q", is_flag=True, help="Leave info findings out of the text report.")
+@guarded
+def check(files, manifest, config, as_json, junit, strict, quiet):
+    """Check mode-set files, tables and model sets; never changes them.
+
+    Exit status: 0 no errors, 1 errors found (or warnings, with --strict), 2 bad usage or
+    unreadable input.  Finding codes: schemas/check-codes.md.
+    """
+    report = run_checks(files, manifest=manifest, config=config)
+    if junit is not None:
+        with atomic_text(junit) as f:
+            f.write(report.junit(strict=strict))
+    if as_json:
+        click.echo(report.json(strict=strict))
+    else:
+        click.echo(report.text(strict=strict, show_info=not quiet))
+    sys.exit(report.exit_code(strict=strict))
