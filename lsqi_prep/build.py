@@ -230,25 +230,6 @@ class BuildSummary:
     seconds: float
     warnings: list
 
-    def text(self) -> str:
-        lines = [
-            f"wrote {self.output}: {len(self.models)} models, "
-            f"{len(self.transitions)} transitions in {self.seconds:.2f} s"
-        ]
-        lines.append(
-            f"  {'model':<12} {'time':>7} {'modes':>5} {'DOFs':>5} "
-            f"{'cond(A)':>10} {'f1 [Hz]':>8} {'fk [Hz]':>8}"
-        )
-        for m in self.models:
-            lines.append(
-                f"  {m['name']:<12} {m['time']:>7.1f} {m['modes']:>5} {m['dofs']:>5} "
-                f"{m['cond_A']:>10.3g} {m['f_first']:>8.3f} {m['f_last']:>8.3f}"
-            )
-        for t in self.transitions:
-            lines.append(f"  transition {t[0]} -> {t[1]}  energy retention V {t[2]:g}, T {t[3]:g}")
-        lines.extend(f"  warning: {w}" for w in self.warnings)
-        return "\n".join(lines)
-
 
 def prepare_models(man: Manifest, progress: Progress | None = None) -> list[PreparedModel]:
     """Everything the table holds, computed in memory (no file written)."""
