@@ -21,7 +21,9 @@ import tracemalloc
 
 import numpy as np
 
-from lsqi_prep.select import _dopt_order, fit_quality, select_points
+from lsqi_prep.gridpoints.dopt import dopt_order
+from lsqi_prep.gridpoints.quality import fit_quality
+from lsqi_prep.gridpoints.select import select_points
 
 
 def _blocks(n_points, n_comp, n_modes, n_models, seed):
@@ -70,7 +72,7 @@ def run(size: str = "full", quick: bool = False) -> dict:
     count = int(np.ceil(np.ceil(1.5 * k) / c))
     none = np.zeros(0, np.int64)
 
-    order, dt, peak = _measure(lambda: _dopt_order(blocks, count, none, lazy=True)[0])
+    order, dt, peak = _measure(lambda: dopt_order(blocks, count, none, lazy=True)[0])
     out["dopt_greedy"] = {"points": int(order.size), "seconds": dt, "peak_MiB": peak}
     q = fit_quality(blocks, order)
     out["dopt_greedy"]["worst_cond"] = q.worst_cond
@@ -88,7 +90,7 @@ def run(size: str = "full", quick: bool = False) -> dict:
     }
     del blocks[1:]  # free most of the 1.6 GB; one model stays for the single-model figure
 
-    order, dt, peak = _measure(lambda: _dopt_order(blocks, count, none, lazy=True)[0])
+    order, dt, peak = _measure(lambda: dopt_order(blocks, count, none, lazy=True)[0])
     out["dopt_greedy_one_model"] = {"points": int(order.size), "seconds": dt, "peak_MiB": peak}
     blocks.clear()
 

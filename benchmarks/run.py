@@ -55,27 +55,21 @@ def bench_gsvd(rng) -> list[str]:
 
 
 def _model(name, time_s, dofs, shapes, omega):
-    from lsqi_prep import gsvd_factors
-    from lsqi_prep.build import factors_dict
-    from lsqi_prep.runtime import Model
+    """A table record of synthetic mass-normalized shapes, as the build makes them."""
+    from lsqi_prep.factors import model_record
+    from lsqi_prep.modeset import ModeSet
 
-    d = gsvd_factors(shapes, omega)
-    v = gsvd_factors(shapes, np.ones_like(omega))
-    pts = np.unique(dofs[:, 0])
-    return Model(
-        name=name,
-        label="",
-        time=time_s,
+    pts = np.array(list(dict.fromkeys(dofs[:, 0].tolist())), dtype=np.int64)
+    ms = ModeSet(
+        point_ids=pts,
+        point_types=np.full(pts.size, "G"),
         dofs=dofs,
         shapes=shapes,
-        omega=omega,
-        frequencies_hz=omega / (2 * np.pi),
         mode_ids=np.arange(1, omega.size + 1),
-        point_ids=pts,
-        coordinates=np.full((pts.size, 3), np.nan),
-        displacement=factors_dict(d),
-        velocity=factors_dict(v),
+        eigenvalues=omega**2,
+        normalization="mass",
     )
+    return model_record(ms, dofs, name=name, time=time_s).record
 
 
 def bench_apply(rng) -> list[str]:

@@ -51,3 +51,12 @@ class TableError(LsqiError, ValueError):
 
 class NumericalError(LsqiError, ArithmeticError):
     """A numerical precondition failed (rank deficiency, non-finite data)."""
+
+
+class FactorArgumentError(LsqiError, ValueError):
+    """An argument of the numerical core has the wrong shape, type or domain."""
+
+
+class RecordError(LsqiError, ValueError):
+    """The arrays given for a record (ModeSet, Geometry, Frame) break its invariants: rows and
+    columns that do not match, ids out of order, undefined frames."""

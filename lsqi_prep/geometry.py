@@ -36,7 +36,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .arrays import frozen
-from .errors import SelectionError, listed
+from .errors import RecordError, SelectionError, listed
 from .modeset import ModeSet
 
 #: Frame types: rectangular, cylindrical, spherical.
@@ -77,21 +77,21 @@ class Frame:
 
     def __post_init__(self):
         if self.kind not in FRAME_KINDS:
-            raise ValueError(
+            raise RecordError(
                 f"frame {self.cid}: kind: expected one of {FRAME_KINDS}, found {self.kind!r}"
             )
         origin = np.array(self.origin, dtype=np.float64).reshape(-1)
         rot = np.array(self.rotation, dtype=np.float64)
         if origin.shape != (3,) or rot.shape != (3, 3):
-            raise ValueError(
+            raise RecordError(
                 f"frame {self.cid}: expected origin (3,) and rotation (3, 3), "
                 f"found {origin.shape} and {rot.shape}"
             )
         if not (np.all(np.isfinite(origin)) and np.all(np.isfinite(rot))):
-            raise ValueError(f"frame {self.cid}: origin and rotation must be finite")
+            raise RecordError(f"frame {self.cid}: origin and rotation must be finite")
         err = np.abs(rot.T @ rot - np.eye(3)).max()
         if err > _ORTHO_TOL or np.linalg.det(rot) < 0:
-            raise ValueError(
+            raise RecordError(
                 f"frame {self.cid}: rotation must be a proper orthonormal matrix "
                 f"(found |R^T R - I| = {err:.3g}, det = {np.linalg.det(rot):.6g})"
             )
@@ -118,14 +118,14 @@ class Frame:
         nz = np.linalg.norm(z)
         scale = max(nz, np.linalg.norm(w))
         if not nz > 1e-12 * max(np.abs(a).max(), scale):
-            raise ValueError(
+            raise RecordError(
                 f"points A {a.tolist()} and B {b.tolist()} coincide: expected a nonzero z axis A->B"
             )
         z = z / nz
         y = np.cross(z, w)
         ny = np.linalg.norm(y)
         if not ny > 1e-12 * scale:
-            raise ValueError(
+            raise RecordError(
                 f"point C {c.tolist()} lies on the z axis through A {a.tolist()} "
                 f"and B {b.tolist()}: expected three non-collinear points"
             )
@@ -238,6 +238,25 @@ class Frame:
 BASIC = Frame(0, "R", np.zeros(3), np.eye(3))
 
 
+def sorted_lookup(sorted_ids: np.ndarray, point_ids) -> tuple[np.ndarray, np.ndarray]:
+    """Positions of ``point_ids`` in the ascending ``sorted_ids``: ``(pos, found)``, ``pos``
+    valid where ``found``."""
+    want = np.asarray(point_ids, dtype=np.int64).reshape(-1)
+    if sorted_ids.size == 0:
+        return np.zeros(want.size, dtype=np.int64), np.zeros(want.size, dtype=bool)
+    pos = np.clip(np.searchsorted(sorted_ids, want), 0, sorted_ids.size - 1)
+    return pos, sorted_ids[pos] == want
+
+
+def positions(sorted_ids: np.ndarray, xyz: np.ndarray, point_ids) -> np.ndarray:
+    """Rows of ``xyz`` ((n, 3), aligned with the ascending ``sorted_ids``) for ``point_ids``:
+    (m, 3) float64, NaN where a point is not listed."""
+    pos, found = sorted_lookup(sorted_ids, point_ids)
+    out = np.full((pos.size, 3), np.nan)
+    out[found] = xyz[pos[found]]
+    return out
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Geometry:
     """The grid points of a model and its coordinate frames.
@@ -289,19 +308,19 @@ class Geometry:
         ).reshape(-1)
         for name, v in (("cp", cp), ("cd", cd), ("ps", ps), ("seid", seid)):
             if v.size != n:
-                raise ValueError(f"{name}: expected {n} entries (point_ids), found {v.size}")
+                raise RecordError(f"{name}: expected {n} entries (point_ids), found {v.size}")
         if n and np.any(np.diff(ids) <= 0):
-            raise ValueError("point_ids: expected ascending unique ids")
+            raise RecordError("point_ids: expected ascending unique ids")
         frames = dict(self.frames)
         frames.setdefault(0, BASIC)
         for cid, f in frames.items():
             if not isinstance(f, Frame) or f.cid != cid:
-                raise ValueError(f"frames[{cid}]: expected a Frame with cid {cid}")
+                raise RecordError(f"frames[{cid}]: expected a Frame with cid {cid}")
         undefined = sorted(set(cp.tolist()) - set(frames)) + sorted(
             set(cd[cd != -1].tolist()) - set(frames)
         )
         if undefined:
-            raise ValueError(f"cp/cd: frame(s) {sorted(set(undefined))} not in frames")
+            raise RecordError(f"cp/cd: frame(s) {sorted(set(undefined))} not in frames")
         for name, v in (
             ("point_ids", ids),
             ("xyz", xyz),
@@ -321,15 +340,11 @@ class Geometry:
 
     def lookup(self, point_ids) -> tuple[np.ndarray, np.ndarray]:
         """Rows of ``point_ids`` ((m,) int): ``(rows, found)``, rows valid where found."""
-        want = np.asarray(point_ids, dtype=np.int64).reshape(-1)
-        pos = np.searchsorted(self.point_ids, want)
-        pos = np.clip(pos, 0, max(self.n_points - 1, 0))
-        found = (
-            (self.n_points > 0) & (self.point_ids[pos] == want)
-            if self.n_points
-            else np.zeros(want.size, dtype=bool)
-        )
-        return pos, found
+        return sorted_lookup(self.point_ids, point_ids)
+
+    def positions(self, point_ids) -> np.ndarray:
+        """Basic-frame positions (m, 3) of ``point_ids``; NaN rows for grids not here."""
+        return positions(self.point_ids, self.xyz, point_ids)
 
     def index(self, point_ids) -> np.ndarray:
         """Rows of ``point_ids`` ((m,) int) in this geometry.

@@ -38,13 +38,12 @@ import numpy as np
 import scipy.linalg
 
 from .arrays import frozen
-from .errors import LsqiError, NumericalError
+from .errors import FactorArgumentError, NumericalError
 
 __all__ = [
     "THRESHOLDS",
     "THRESHOLD_SOURCES",
     "TABLE_NAMES",
-    "FactorArgumentError",
     "FactorChecks",
     "Finding",
     "GsvdFactors",
@@ -103,10 +102,6 @@ TABLE_NAMES: Mapping[str, str] = MappingProxyType(
         "tau": "tau",
     }
 )
-
-
-class FactorArgumentError(LsqiError, ValueError):
-    """An argument of the numerical core has the wrong shape, type or domain."""
 
 
 @dataclasses.dataclass(frozen=True)

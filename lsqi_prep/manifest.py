@@ -21,9 +21,11 @@ Layout (format ``lsqi-prep-manifest/1``; paths are relative to the manifest)::
       keep_rigid: false           # keep rigid-body modes as unconstrained columns
     gridpoints:
       ids: [1, 2, 3]              # explicit ids ...
-      ranges: [[101, 153]]        # ... inclusive ranges ...
-      file: grids.txt             # ... and/or a file of ids
-      method: explicit            # or "auto" (automatic selection; see gridpoints.py)
+      ranges: [[101, 153]]        # ... inclusive ranges (never expanded) ...
+      file: grids.txt             # ... and/or a file of ids (lsqi_prep.ids)
+      method: explicit            # or "auto": chosen from these candidates, with the options
+                                  #   count, cond_below, selection, candidates (documented in
+                                  #   lsqi_prep/gridpoints/plan.py)
     components: [2, 3]            # per grid point: 1..3 translations, 4..6 rotations
     length_scale: 1.0             # required when rotations are selected (m per rad)
     transitions: sequential       # or a list of {from, to, energy_retention}, or a mapping:
@@ -39,10 +41,13 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import math
 from pathlib import Path
 
-from .errors import ManifestError
+from .errors import ManifestError, SelectionError
+from .gridpoints import SELECTION_METHODS
+from .ids import IdSet, read_id_file
 from .yamlutil import check_keys, line_of, load_yaml, require_mapping
 
 FORMAT = "lsqi-prep-manifest/1"
@@ -70,6 +75,8 @@ _TOP_KEYS = (
 )
 _MODE_KEYS = ("count", "ids", "band_hz", "rigid_threshold", "keep_rigid")
 _GRID_KEYS = ("ids", "ranges", "file", "method", "count", "cond_below", "selection", "candidates")
+_SELECTION_KEYS = ("method", "refine", "max_count")
+_CANDIDATE_KEYS = ("radius", "axis_point", "axis_direction", "box", "load_path", "exclude", "force")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,6 +92,10 @@ class ModelSpec:
     mass_normalized: bool = False
     line: int | None = None
 
+    def paths(self) -> tuple[Path, ...]:
+        """Every input file of the model: source, companion, geometry (those given)."""
+        return tuple(p for p in (self.source, self.eigenvalues, self.geometry) if p is not None)
+
 
 @dataclasses.dataclass(frozen=True)
 class ModeSelection:
@@ -96,14 +107,82 @@ class ModeSelection:
 
 
 @dataclasses.dataclass(frozen=True)
-class GridpointSpec:
-    ids: tuple[int, ...] = ()
-    method: str = "explicit"
-    options: dict = dataclasses.field(default_factory=dict)
+class AutoOptions:
+    """The options of ``gridpoints: {method: auto}`` (see :mod:`lsqi_prep.gridpoints`).
 
-    def explicit_ids(self) -> list[int] | None:
-        """The listed ids when the method is explicit (a reader filter), else None."""
-        return list(self.ids) if self.method == "explicit" else None
+    Attributes
+    ----------
+    method : str
+        Selection engine: ``"dopt"``, ``"efi"`` or ``"qr"``.
+    count : int or None
+        Points to choose (None with ``cond_below``, or for the default ``ceil(1.5 k)`` rows).
+    cond_below : float or None
+        Choose the fewest points whose worst per-model condition number is <= this.
+    max_count : int or None
+        Upper bound on the points tried with ``cond_below``.
+    refine : bool or "auto"
+        Condition-number exchange pass after the greedy selection.
+    radius, axis_point, axis_direction, box
+        Geometric candidate filters (basic frame).
+    load_path : tuple of int or None
+        Named load-path grids, united with the pool.
+    exclude, force : tuple of int
+        Never / always chosen (forced points first).
+    """
+
+    method: str = "dopt"
+    count: int | None = None
+    cond_below: float | None = None
+    max_count: int | None = None
+    refine: bool | str = "auto"
+    radius: float | None = None
+    axis_point: tuple = (0.0, 0.0, 0.0)
+    axis_direction: tuple = (1.0, 0.0, 0.0)
+    box: tuple | None = None
+    load_path: tuple | None = None
+    exclude: tuple = ()
+    force: tuple = ()
+
+    def override(self, **changes) -> AutoOptions:
+        """A copy with the non-None ``changes``; a count replaces cond_below and vice versa."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        if "count" in changes:
+            changes.setdefault("cond_below", None)
+        if "cond_below" in changes:
+            changes.setdefault("count", None)
+        if changes.get("method") is not None and changes["method"] not in SELECTION_METHODS:
+            raise SelectionError(
+                f"method: expected one of {SELECTION_METHODS}, found {changes['method']!r}"
+            )
+        return dataclasses.replace(self, **changes)
+
+
+@dataclasses.dataclass(frozen=True)
+class GridpointSpec:
+    """``gridpoints:``: the fit points, listed or chosen automatically.
+
+    Attributes
+    ----------
+    method : str
+        ``"explicit"`` (each model keeps the listed points it has) or ``"auto"``.
+    points : IdSet
+        The listed points (explicit), or the candidate pool (auto; empty: every point).
+    auto : AutoOptions
+        The automatic selection's options (defaults with ``method: explicit``).
+    """
+
+    method: str = "explicit"
+    points: IdSet = IdSet()
+    auto: AutoOptions = AutoOptions()
+
+    def reader_filter(self) -> list[int] | None:
+        """The points worth reading (a reader's ``points=``), or None for every point."""
+        if self.method == "explicit":
+            return self.points.reader_filter()
+        if not self.points and self.auto.load_path is None:
+            return None
+        extra = IdSet(tuple(self.auto.load_path or ()) + tuple(self.auto.force))
+        return (self.points | extra).reader_filter()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,7 +204,6 @@ class Manifest:
     components: tuple[int, ...]
     length_scale: float | None
     transitions: tuple[TransitionSpec, ...]
-    data: dict
 
     def model(self, name: str) -> ModelSpec:
         return next(m for m in self.models if m.name == name)
@@ -145,15 +223,27 @@ class Manifest:
                 for m in self.models
             ],
             "modes": dataclasses.asdict(self.modes),
-            "gridpoints": {
-                "ids": list(self.gridpoints.ids),
-                "method": self.gridpoints.method,
-                **self.gridpoints.options,
-            },
+            "gridpoints": _gridpoint_parameters(self.gridpoints),
             "components": list(self.components),
             "length_scale": self.length_scale,
             "transitions": [dataclasses.asdict(t) for t in self.transitions],
         }
+
+
+def _gridpoint_parameters(g: GridpointSpec) -> dict:
+    out = {
+        "method": g.method,
+        "ids": list(g.points.ids),
+        "ranges": [list(r) for r in g.points.ranges],
+    }
+    if g.method == "auto":
+        out.update(
+            {
+                k: list(v) if isinstance(v, tuple) else v
+                for k, v in dataclasses.asdict(g.auto).items()
+            }
+        )
+    return out
 
 
 class _Ctx:
@@ -183,6 +273,24 @@ class _Ctx:
             self.fail(path, f"expected a list of integers, found {value!r}")
         return [self.number(v, (*path, i), integer=True) for i, v in enumerate(value)]
 
+    def point_ids(self, value, path) -> tuple[int, ...]:
+        """Point ids: positive integers (the one rule of :mod:`lsqi_prep.ids`)."""
+        if not isinstance(value, list):
+            self.fail(path, f"expected a list of point ids, found {value!r}")
+        return tuple(
+            int(self.number(v, (*path, i), integer=True, minimum=1)) for i, v in enumerate(value)
+        )
+
+    def numbers(self, value, path, n) -> tuple[float, ...]:
+        if not isinstance(value, list) or len(value) != n:
+            self.fail(path, f"expected a list of {n} numbers, found {value!r}")
+        return tuple(float(self.number(x, (*path, i))) for i, x in enumerate(value))
+
+    def mapping(self, value, path, keys) -> dict:
+        value = require_mapping(value, path, self.lines, name=self.name)
+        check_keys(value, keys, path, self.lines, name=self.name)
+        return value
+
     def string(self, value, path):
         if not isinstance(value, str) or not value.strip():
             self.fail(path, f"expected a non-empty string, found {value!r}")
@@ -203,8 +311,9 @@ def load_manifest(path) -> Manifest:
         Naming the file, the line, the key, what was expected and what was found.
     """
     path = Path(path)
-    data, lines = load_yaml(path)
+    text = _read_text(path)
     name = str(path)
+    data, lines = load_yaml(io.StringIO(text), name=name)
     ctx = _Ctx(name, lines)
     base = path.parent
     data = require_mapping(data, (), lines, name=name)
@@ -229,7 +338,6 @@ def load_manifest(path) -> Manifest:
             "give 'length_scale' (length per radian) to scale them",
         )
     trans = _transitions(data.get("transitions", "sequential"), ctx, models)
-    text = path.read_text(encoding="utf-8")
     return Manifest(
         path,
         text,
@@ -240,8 +348,23 @@ def load_manifest(path) -> Manifest:
         comps,
         length_scale,
         trans,
-        data,
     )
+
+
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ManifestError("no such file", path=path) from None
+    except IsADirectoryError:
+        raise ManifestError("expected a file, found a directory", path=path) from None
+    except UnicodeDecodeError as e:
+        raise ManifestError(
+            f"expected UTF-8 text, found byte 0x{e.object[e.start]:02x} at offset {e.start}",
+            path=path,
+        ) from None
+    except OSError as e:
+        raise ManifestError(f"cannot read the manifest ({e.strerror})", path=path) from None
 
 
 def _path(value, p, ctx, base) -> Path:
@@ -338,52 +461,94 @@ def _modes(value, ctx) -> ModeSelection:
     return ModeSelection(count, ids, band, thr, keep)
 
 
-def read_id_file(path: Path) -> list[int]:
-    """Point ids from a text file: whitespace or comma separated, ``#`` comments."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ManifestError(f"cannot read the id file ({e.strerror})", path=path) from None
-    ids = []
-    for n, line in enumerate(text.splitlines(), start=1):
-        for tok in line.split("#", 1)[0].replace(",", " ").split():
-            try:
-                ids.append(int(tok))
-            except ValueError:
-                raise ManifestError(
-                    f"expected an integer point id, found {tok!r}", path=path, line=n
-                ) from None
-    return ids
-
-
 def _gridpoints(value, ctx, base) -> GridpointSpec:
     p = ("gridpoints",)
     if isinstance(value, list):  # shorthand: a plain list of ids
-        return GridpointSpec(tuple(ctx.int_list(value, p)))
-    value = require_mapping(value, p, ctx.lines, name=ctx.name)
-    check_keys(value, _GRID_KEYS, p, ctx.lines, name=ctx.name)
+        return GridpointSpec("explicit", IdSet(tuple(dict.fromkeys(ctx.point_ids(value, p)))))
+    value = ctx.mapping(value, p, _GRID_KEYS)
     method = value.get("method", "explicit")
     if method not in ("explicit", "auto"):
         ctx.fail((*p, "method"), f"expected 'explicit' or 'auto', found {method!r}")
-    ids = list(ctx.int_list(value.get("ids", []), (*p, "ids")))
+    ids = list(ctx.point_ids(value.get("ids", []), (*p, "ids")))
+    ranges = []
     for i, r in enumerate(value.get("ranges", []) or []):
         rp = (*p, "ranges", i)
         if not isinstance(r, list) or len(r) != 2:
             ctx.fail(rp, f"expected [first, last], found {r!r}")
-        a, b = (ctx.number(v, (*rp, j), integer=True) for j, v in enumerate(r))
+        a, b = (ctx.number(v, (*rp, j), integer=True, minimum=1) for j, v in enumerate(r))
         if b < a:
             ctx.fail(rp, f"expected first <= last, found {r!r}")
-        ids.extend(range(a, b + 1))
+        ranges.append((int(a), int(b)))
     if value.get("file") is not None:
-        ids.extend(read_id_file(_path(value["file"], (*p, "file"), ctx, base)))
-    ids = list(dict.fromkeys(ids))
-    options = {k: v for k, v in value.items() if k not in ("ids", "ranges", "file", "method")}
+        fp = (*p, "file")
+        f = _path(value["file"], fp, ctx, base)
+        if not f.is_file():
+            ctx.fail(fp, f"expected an existing file, found no file at {f}")
+        ids.extend(read_id_file(f))
+    points = IdSet(tuple(dict.fromkeys(ids)), tuple(ranges))
+    options = [k for k in value if k not in ("ids", "ranges", "file", "method")]
     if method == "explicit":
         if options:
-            ctx.fail((*p, next(iter(options))), "only with method: auto")
-        if not ids:
+            ctx.fail((*p, options[0]), "only with method: auto")
+        if not points:
             ctx.fail(p, "expected gridpoint ids (ids, ranges or file), found none")
-    return GridpointSpec(tuple(ids), method, options)
+        return GridpointSpec("explicit", points)
+    return GridpointSpec("auto", points, _auto_options(value, ctx))
+
+
+def _auto_options(value, ctx) -> AutoOptions:
+    g = ("gridpoints",)
+    out: dict = {}
+    if value.get("count") is not None and value.get("cond_below") is not None:
+        ctx.fail((*g, "cond_below"), "give count or cond_below, not both")
+    if value.get("count") is not None:
+        out["count"] = int(ctx.number(value["count"], (*g, "count"), integer=True, minimum=1))
+    if value.get("cond_below") is not None:
+        out["cond_below"] = float(ctx.number(value["cond_below"], (*g, "cond_below"), minimum=1))
+    sel, sp = value.get("selection"), (*g, "selection")
+    if isinstance(sel, str) or sel is None:
+        sel, method_path = ({} if sel is None else {"method": sel}), sp
+    else:
+        sel, method_path = ctx.mapping(sel, sp, _SELECTION_KEYS), (*sp, "method")
+    if "method" in sel:
+        if sel["method"] not in SELECTION_METHODS:
+            ctx.fail(
+                method_path, f"expected one of {list(SELECTION_METHODS)}, found {sel['method']!r}"
+            )
+        out["method"] = sel["method"]
+    if "refine" in sel:
+        if sel["refine"] not in (True, False, "auto"):
+            ctx.fail((*sp, "refine"), f"expected true, false or auto, found {sel['refine']!r}")
+        out["refine"] = sel["refine"]
+    if sel.get("max_count") is not None:
+        out["max_count"] = int(
+            ctx.number(sel["max_count"], (*sp, "max_count"), integer=True, minimum=1)
+        )
+    if value.get("candidates") is None:
+        return AutoOptions(**out)
+    cp = (*g, "candidates")
+    cand = ctx.mapping(value["candidates"], cp, _CANDIDATE_KEYS)
+    if cand.get("radius") is not None:
+        out["radius"] = float(ctx.number(cand["radius"], (*cp, "radius"), minimum=0))
+    for key in ("axis_point", "axis_direction"):
+        if cand.get(key) is not None:
+            out[key] = ctx.numbers(cand[key], (*cp, key), 3)
+    if out.get("axis_direction") is not None and not any(out["axis_direction"]):
+        ctx.fail((*cp, "axis_direction"), "expected a nonzero direction, found [0, 0, 0]")
+    if cand.get("box") is not None:
+        box = ctx.numbers(cand["box"], (*cp, "box"), 6)
+        if any(hi < lo for lo, hi in zip(box[0::2], box[1::2], strict=True)):
+            ctx.fail(
+                (*cp, "box"),
+                f"expected [xmin, xmax, ymin, ymax, zmin, zmax] with min <= max, found {list(box)}",
+            )
+        out["box"] = box
+    for key in ("load_path", "exclude", "force"):
+        if cand.get(key) is not None:
+            out[key] = ctx.point_ids(cand[key], (*cp, key))
+    if out.get("force") and len(set(out["force"])) != len(out["force"]):
+        ctx.fail((*cp, "force"), f"expected distinct ids, found {list(out['force'])}")
+    return AutoOptions(**out)
 
 
 def _retention(value, p, ctx) -> tuple[float, float]:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .arrays import frozen
-from .errors import NumericalError, SelectionError, listed
+from .errors import NumericalError, RecordError, SelectionError, listed
 
 #: Point types as Nastran prints them: grid, scalar, extra point.
 POINT_TYPES = ("G", "S", "E")
@@ -108,22 +108,22 @@ class ModeSet:
         mode_ids = np.ascontiguousarray(self.mode_ids, dtype=np.int64).reshape(-1)
         eigenvalues = np.ascontiguousarray(self.eigenvalues, dtype=np.float64).reshape(-1)
         if shapes.ndim != 2:
-            raise ValueError(f"shapes: expected a 2-D array, found {shapes.ndim}-D")
+            raise RecordError(f"shapes: expected a 2-D array, found {shapes.ndim}-D")
         n_dof, n_modes = shapes.shape
         if dofs.shape[0] != n_dof:
-            raise ValueError(f"dofs: expected {n_dof} rows (shapes rows), found {dofs.shape[0]}")
+            raise RecordError(f"dofs: expected {n_dof} rows (shapes rows), found {dofs.shape[0]}")
         if mode_ids.size != n_modes or eigenvalues.size != n_modes:
-            raise ValueError(
+            raise RecordError(
                 f"mode_ids/eigenvalues: expected {n_modes} entries (shapes columns), "
                 f"found {mode_ids.size}/{eigenvalues.size}"
             )
         if point_ids.size != point_types.size:
-            raise ValueError("point_ids and point_types differ in length")
+            raise RecordError("point_ids and point_types differ in length")
         bad = set(point_types.tolist()) - set(POINT_TYPES)
         if bad:
-            raise ValueError(f"point_types: expected G, S or E, found {sorted(bad)}")
+            raise RecordError(f"point_types: expected G, S or E, found {sorted(bad)}")
         if self.normalization not in NORMALIZATIONS:
-            raise ValueError(
+            raise RecordError(
                 f"normalization: expected one of {NORMALIZATIONS}, found {self.normalization!r}"
             )
         for name in ("generalized_mass", "generalized_stiffness"):
@@ -131,7 +131,7 @@ class ModeSet:
             if v is not None:
                 v = np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
                 if v.size != n_modes:
-                    raise ValueError(f"{name}: expected {n_modes} entries, found {v.size}")
+                    raise RecordError(f"{name}: expected {n_modes} entries, found {v.size}")
                 set_(self, name, frozen(v))
         for name, v in (
             ("point_ids", point_ids),

@@ -22,69 +22,35 @@ import numpy as np
 
 from .errors import SelectionError, listed
 from .lsqi import CASES, SecularProblem
+from .table import TableModel, read_table
 
 METHODS = ("lsqi", "pinv", "direct", "zero")
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class Model:
-    """One mode set as stored in a table.
+#: A model as the table stores it (the one record from build to table to runtime).
+Model = TableModel
 
-    Attributes
-    ----------
-    name, label : str
-    time : float
-        Flight time, s.
-    dofs : (m, 2) int64
-        ``(point, component)`` at the selected gridpoints.
-    shapes : (m, k) float64
-        Mass-normalized mode shapes at ``dofs``.
-    omega : (k,) float64
-        Circular frequencies, rad/s (0 for rigid-body modes kept in the set).
-    frequencies_hz : (k,) float64
-    mode_ids : (k,) int64
-    point_ids : (p,) int64
-    coordinates : (p, 3) float64
-        Basic-frame positions of ``point_ids`` (NaN where no geometry was given).
-    displacement, velocity : dict of arrays
-        GSVD factors ``U, c, s, X, V, w`` of ``(shapes, diag(omega))`` and ``(shapes, I)``.
+
+def rows_of(model: Model, dofs: np.ndarray) -> np.ndarray:
+    """Row positions of ``dofs`` ((n, 2) point, component) in ``model``.
+
+    Raises
+    ------
+    SelectionError
+        Naming the DOFs the model lacks (a transition needs every target DOF in the source).
     """
-
-    name: str
-    label: str
-    time: float
-    dofs: np.ndarray
-    shapes: np.ndarray
-    omega: np.ndarray
-    frequencies_hz: np.ndarray
-    mode_ids: np.ndarray
-    point_ids: np.ndarray
-    coordinates: np.ndarray
-    displacement: dict
-    velocity: dict
-
-    @property
-    def n_modes(self) -> int:
-        return self.shapes.shape[1]
-
-    def potential_energy(self, eta: np.ndarray) -> float:
-        """``V = eta^T diag(omega^2) eta`` (MATH.md section 1, no factor 1/2)."""
-        return float(np.dot(self.omega * eta, self.omega * eta))
-
-    def rows_of(self, dofs: np.ndarray) -> np.ndarray:
-        """Row positions of ``dofs`` ((n, 2)) in this model; SelectionError names the missing."""
-        keys = {(int(p), int(c)): i for i, (p, c) in enumerate(self.dofs)}
-        rows, missing = [], []
-        for p, c in np.asarray(dofs).reshape(-1, 2):
-            i = keys.get((int(p), int(c)))
-            (missing.append(f"{p}.{c}") if i is None else rows.append(i))
-        if missing:
-            raise SelectionError(
-                f"model {self.name!r} lacks {len(missing)} of the target's DOFs "
-                f"(point.component): {listed(missing)}; a transition needs every "
-                "target DOF in the source"
-            )
-        return np.asarray(rows, dtype=np.int64)
+    keys = {(int(p), int(c)): i for i, (p, c) in enumerate(model.dofs)}
+    rows, missing = [], []
+    for p, c in np.asarray(dofs).reshape(-1, 2):
+        i = keys.get((int(p), int(c)))
+        (missing.append(f"{p}.{c}") if i is None else rows.append(i))
+    if missing:
+        raise SelectionError(
+            f"model {model.name!r} lacks {len(missing)} of the target's DOFs "
+            f"(point.component): {listed(missing)}; a transition needs every "
+            "target DOF in the source"
+        )
+    return np.asarray(rows, dtype=np.int64)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -169,7 +135,7 @@ class Transition:
             )
         self.source, self.target, self.method = source, target, method
         self.energy_retention = (float(rho[0]), float(rho[1]))
-        self.S = np.ascontiguousarray(source.shapes[source.rows_of(target.dofs)])
+        self.S = np.ascontiguousarray(source.shapes[rows_of(source, target.dofs)])
         d, v = target.displacement, target.velocity
         self.W_displacement = d["U"].T @ self.S
         self.W_velocity = v["U"].T @ self.S
@@ -259,22 +225,7 @@ class Table:
     def __init__(self, content, path: str = "<memory>"):
         self.path = path
         self.content = content
-        self._models = {}
-        for m in content.models:
-            self._models[m.name] = Model(
-                name=m.name,
-                label=m.label,
-                time=float(m.time),
-                dofs=m.dofs,
-                shapes=m.shapes,
-                omega=m.omega,
-                frequencies_hz=m.frequencies_hz,
-                mode_ids=m.mode_ids,
-                point_ids=m.point_ids,
-                coordinates=m.coordinates,
-                displacement=dict(m.displacement),
-                velocity=dict(m.velocity),
-            )
+        self._models = {m.name: m for m in content.models}
         self.transitions = [
             (t.from_, t.to, (t.energy_retention_v, t.energy_retention_t))
             for t in content.transitions
@@ -321,6 +272,4 @@ class Table:
 
 def load(path: str | Path) -> Table:
     """Load a table written by ``lsqi-prep build`` (checksums verified on read)."""
-    from .table import read_table
-
     return Table(read_table(path), str(path))

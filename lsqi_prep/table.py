@@ -96,6 +96,10 @@ class TableModel:
     checks: dict
     provenance: dict
 
+    @property
+    def n_modes(self) -> int:
+        return self.shapes.shape[1]
+
 
 @dataclasses.dataclass(eq=False)
 class TableTransition:

@@ -11,13 +11,12 @@ def _real_nastran() -> Path:
     """Where the shared real Nastran files are (read in place, never copied into the repo).
 
     ``LSQI_REAL_NASTRAN`` names the folder; otherwise ``../shared/real_nastran`` beside the
-    checkout, as the project's workspace lays it out, then the workspace's fixed location.
+    checkout, as the project's workspace lays it out.
     """
     env = os.environ.get("LSQI_REAL_NASTRAN")
     if env:
         return Path(env)
-    candidates = [_HERE.parents[1] / "shared" / "real_nastran", Path("/work/shared/real_nastran")]
-    return next((c for c in candidates if c.is_dir()), candidates[0])
+    return _HERE.parents[1] / "shared" / "real_nastran"
 
 
 #: Real Nastran output shared with the project (never copied into the repo).

@@ -1,19 +1,18 @@
-"""Candidate point sets: id sources, geometric filters, exclusions, forcing, intersection."""
+"""Candidate point sets: pools, geometric filters, exclusions, forcing, intersection."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lsqi_prep.candidates import (
+from lsqi_prep.errors import SelectionError
+from lsqi_prep.gridpoints.candidates import (
     build_candidates,
-    ids_from_ranges,
     radial_distance,
-    read_id_file,
     within_box,
     within_radius,
 )
-from lsqi_prep.errors import ManifestError, ReadError, SelectionError
+from lsqi_prep.ids import IdSet
 from lsqi_prep.modeset import ModeSet
 
 
@@ -60,62 +59,23 @@ def test_radial_distance_and_radius_filter():
     assert within_radius(PIDS, XYZ, 1.0, (0, 0, 0), (1, 0, 0)).tolist() == [1, 2, 3, 4, 5, 6, 9]
     # An offset, tilted axis: through (0, 3, 0) along x picks point 7 only within 0.5.
     assert within_radius(PIDS, XYZ, 0.5, (0, 3, 0), (1, 0, 0)).tolist() == [7]
-    with pytest.raises(ManifestError, match="axis_direction"):
+    with pytest.raises(SelectionError, match="axis_direction"):
         within_radius(PIDS, XYZ, 1.0, (0, 0, 0), (0, 0, 0))
 
 
 def test_box_filter():
     assert within_box(PIDS, XYZ, [5, 20, -1, 3, -3, 0]).tolist() == [2, 3, 6, 7, 8]
-    with pytest.raises(ManifestError, match="box: expected"):
+    with pytest.raises(SelectionError, match="box: expected"):
         within_box(PIDS, XYZ, [5, 1, 0, 0, 0, 0])
     with pytest.raises(SelectionError, match=r"xyz: expected shape \(9, 3\)"):
         within_box(PIDS, XYZ[:5], [0, 1, 0, 1, 0, 1])
 
 
-def test_ranges():
-    assert ids_from_ranges([[3, 5], [1, 1], [4, 6]]).tolist() == [1, 3, 4, 5, 6]
-    with pytest.raises(ManifestError, match=r"ranges\[1\]: expected \[first, last\]"):
-        ids_from_ranges([[1, 2], [5, 3]])
-    with pytest.raises(ManifestError, match=r"ranges\[0\]"):
-        ids_from_ranges([[1, 2, 3]])
-
-
-def test_id_file_formats(tmp_path):
-    f = tmp_path / "ids.txt"
-    f.write_text("# load path grids\n101\n102, 103  104\n\n105,106 # comment 999\n")
-    assert read_id_file(f).tolist() == [101, 102, 103, 104, 105, 106]
-
-
-@pytest.mark.parametrize(
-    "text, line, token",
-    [("1\n2\nabc\n", 3, "abc"), ("1, 2\n# c\n3 4.5\n", 3, "4.5"), ("7 -3\n", 1, "-3")],
-)
-def test_id_file_errors_name_file_and_line(tmp_path, text, line, token):
-    f = tmp_path / "bad.ids"
-    f.write_text(text)
-    with pytest.raises(ReadError, match=rf"bad\.ids, line {line}: .*found '{token}'") as ei:
-        read_id_file(f)
-    assert ei.value.line == line and ei.value.path == str(f)
-
-
-def test_id_file_empty_and_missing(tmp_path):
-    f = tmp_path / "empty.ids"
-    f.write_text("# nothing\n\n")
-    with pytest.raises(ReadError, match="empty.ids: expected point ids, found none"):
-        read_id_file(f)
-    with pytest.raises(ReadError, match="nope.ids: cannot read"):
-        read_id_file(tmp_path / "nope.ids")
-
-
-def test_union_of_sources_filters_exclusions_and_forcing(tmp_path):
+def test_union_of_sources_filters_exclusions_and_forcing():
     ms = _ms(range(1, 10))
-    f = tmp_path / "ids.txt"
-    f.write_text("8\n9\n")
     cs = build_candidates(
         [ms],
-        ids=[1, 2],
-        ranges=[[3, 5]],
-        id_files=[f],
+        pool=IdSet((1, 2, 8, 9), ((3, 5),)),
         load_path=[7],
         point_ids=PIDS,
         xyz=XYZ,
@@ -158,7 +118,7 @@ def test_too_few_candidates_names_models_and_points():
     ):
         build_candidates([lower, upper], min_points=6, model_names=["stage1", "stage2"])
     with pytest.raises(SelectionError, match=r"0 point\(s\) left"):
-        build_candidates([lower], ids=[50, 51], model_names=["stage1"])
+        build_candidates([lower], pool=IdSet((50, 51)), model_names=["stage1"])
 
 
 def test_forced_errors():
@@ -176,7 +136,7 @@ def test_forced_errors():
 
 def test_bad_ids_and_missing_geometry():
     ms = _ms(range(1, 4))
-    with pytest.raises(ManifestError, match="ids: expected positive integer"):
-        build_candidates([ms], ids=[1, 2.5])
+    with pytest.raises(SelectionError, match="exclude: expected positive integer"):
+        build_candidates([ms], exclude=[1, 2.5])
     with pytest.raises(SelectionError, match="geometric filters need point_ids and xyz"):
         build_candidates([ms], radius=2.0)

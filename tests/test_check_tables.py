@@ -6,8 +6,8 @@ import h5py
 import numpy as np
 import pytest
 
-from lsqi_prep.build import factors_dict
 from lsqi_prep.check import run_checks
+from lsqi_prep.factors import factors_dict
 from lsqi_prep.gsvd import gsvd_factors
 from lsqi_prep.table import TableContent, TableModel, TableTransition, write_table
 from tests.test_check_beam import beam_modeset

@@ -10,12 +10,11 @@ import pytest
 import scipy.linalg
 import yaml
 
-from lsqi_prep.errors import LsqiError, NumericalError
+from lsqi_prep.errors import FactorArgumentError, LsqiError, NumericalError
 from lsqi_prep.gsvd import (
     TABLE_NAMES,
     THRESHOLD_SOURCES,
     THRESHOLDS,
-    FactorArgumentError,
     factor_checks,
     gsvd_factors,
 )

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from lsqi_prep.errors import LsqiError, NumericalError
-from lsqi_prep.gsvd import FactorArgumentError, gsvd_factors
+from lsqi_prep.errors import FactorArgumentError, LsqiError, NumericalError
+from lsqi_prep.gsvd import gsvd_factors
 from lsqi_prep.lsqi import CASES, SecularProblem, lsqi_solve, secular_solve
 
 EPS = np.finfo(float).eps

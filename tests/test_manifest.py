@@ -4,7 +4,7 @@ import textwrap
 
 import pytest
 
-from lsqi_prep.errors import ManifestError
+from lsqi_prep.errors import ManifestError, ReadError
 from lsqi_prep.manifest import load_manifest
 
 HEAD = """\
@@ -30,7 +30,8 @@ def test_resolves_models_in_time_order_and_sequential_transitions(tmp_path):
     )
     assert [m.name for m in man.models] == ["a", "b", "c"]
     assert man.models[0].source == tmp_path / "a.csv"
-    assert man.gridpoints.ids == (9, 1, 2, 3)
+    assert man.gridpoints.points.ids == (9,) and man.gridpoints.points.ranges == ((1, 3),)
+    assert man.gridpoints.points.listed() == [9, 1, 2, 3]
     assert man.components == (2, 3)
     assert [(t.from_, t.to) for t in man.transitions] == [("a", "b"), ("b", "c")]
     assert man.modes.count == 4 and man.modes.rigid_threshold == 1e-3
@@ -100,6 +101,6 @@ def test_missing_source_and_duplicate_names(tmp_path):
 def test_id_file_errors_name_its_line(tmp_path):
     (tmp_path / "ids.txt").write_text("# ids\n1, 2\n3 x4\n")
     with pytest.raises(
-        ManifestError, match=r"ids.txt, line 3: expected an integer point id, found 'x4'"
+        ReadError, match=r"ids.txt, line 3: expected a point id \(positive integer\), found 'x4'"
     ):
         load_manifest(_write(tmp_path, HEAD + "gridpoints: {file: ids.txt}\n"))

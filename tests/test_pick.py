@@ -10,8 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from lsqi_prep.build import build_table
-from lsqi_prep.candidates import read_id_file
 from lsqi_prep.cli import main
+from lsqi_prep.ids import read_id_file
 from lsqi_prep.manifest import load_manifest
 from lsqi_prep.runtime import load
 
@@ -79,9 +79,9 @@ def test_id_file_round_trips_into_a_manifest(auto, doc):
     res = _run(path, "-o", ids_path, "--random-sets", "10")
     assert res.exit_code == 0, res.output
     ids = [p["id"] for p in doc["points"]]
-    assert read_id_file(ids_path).tolist() == ids
+    assert list(read_id_file(ids_path)) == ids
     man = load_manifest(sample_manifest(tmp, {"file": str(ids_path)}, "explicit.yaml"))
-    assert list(man.gridpoints.ids) == ids
+    assert list(man.gridpoints.points.ids) == ids
     out = tmp / "explicit.h5"
     build_table(man, out)
     tab = load(out)
@@ -145,7 +145,7 @@ def test_manifest_as_is_picks_from_its_listed_ids():
     path = SAMPLES / "manifest.yaml"
     res = _run(path, "--json", "--random-sets", "10")
     assert res.exit_code == 0, res.output
-    listed = set(load_manifest(path).gridpoints.ids)
+    listed = set(load_manifest(path).gridpoints.points.listed())
     assert {p["id"] for p in json.loads(res.output)["points"]} <= listed
 
 

@@ -75,7 +75,7 @@ def test_build_validate_and_transition(model_set):
         assert abs(lsqi.potential_ratio - 1) < 1e-10
     # The unconstrained fit is the better (or equal) fit, at the price of energy continuity.
     assert pinv.displacement_residual <= lsqi.displacement_residual + 1e-12
-    assert lsqi.potential_before == pytest.approx(src.potential_energy(eta))
+    assert lsqi.potential_before == pytest.approx(np.sum((src.omega * eta) ** 2))
 
     staged = table.transition("s2", "u0").apply(eta, eta_dot).diagnostics
     assert staged.potential_ratio <= 0.4 + 1e-10 and staged.kinetic_ratio <= 0.4 + 1e-10

@@ -9,16 +9,13 @@ import pytest
 import scipy.linalg
 
 from lsqi_prep.errors import SelectionError
+from lsqi_prep.gridpoints.baselines import evenly_spaced, random_baseline
+from lsqi_prep.gridpoints.dopt import _Model, dopt_order
+from lsqi_prep.gridpoints.linalg import svals_tall
+from lsqi_prep.gridpoints.plot import plot_selection
+from lsqi_prep.gridpoints.quality import candidate_blocks, fit_quality
+from lsqi_prep.gridpoints.select import select_points
 from lsqi_prep.modeset import ModeSet
-from lsqi_prep.select import (
-    _dopt_order,
-    _Model,
-    candidate_blocks,
-    evenly_spaced,
-    fit_quality,
-    random_baseline,
-    select_points,
-)
 
 # beta_n L of a free-free uniform beam (roots of cos(x) cosh(x) = 1).
 ROOTS = (
@@ -115,8 +112,8 @@ def test_dopt_first_k_rows_equal_qr_column_pivoting():
     x, blocks = beam_blocks(n_models=1, n_elastic=8, mix=0.1)
     phi = blocks[0][:, :1, :10]  # one component, 10 modes: one point = one row
     k = phi.shape[2]
-    order, _ = _dopt_order([phi], k, np.zeros(0, np.int64), lazy=True)
-    order_full, _ = _dopt_order([phi], k, np.zeros(0, np.int64), lazy=False)
+    order, _ = dopt_order([phi], k, np.zeros(0, np.int64), lazy=True)
+    order_full, _ = dopt_order([phi], k, np.zeros(0, np.int64), lazy=False)
     _, piv = scipy.linalg.qr(phi[:, 0, :].T, mode="r", pivoting=True)
     assert order.tolist() == piv[:k].tolist()
     assert order_full.tolist() == piv[:k].tolist()
@@ -129,8 +126,8 @@ def test_lazy_scoring_equals_full_rescoring_with_straddle():
     # of a point (the straddle step) at different steps.
     _, blocks = beam_blocks(n_elastic=5)
     blocks = [blocks[0][:, :, :13], blocks[1][:, :, :12], blocks[2][:, :, :11]]
-    a, _ = _dopt_order(blocks, 14, np.zeros(0, np.int64), lazy=True)
-    b, _ = _dopt_order(blocks, 14, np.zeros(0, np.int64), lazy=False)
+    a, _ = dopt_order(blocks, 14, np.zeros(0, np.int64), lazy=True)
+    b, _ = dopt_order(blocks, 14, np.zeros(0, np.int64), lazy=False)
     assert a.tolist() == b.tolist()
 
 
@@ -291,8 +288,6 @@ def test_candidate_blocks_from_modesets():
 
 
 def test_plot_writes_png(tmp_path, beam):
-    from lsqi_prep.select_plot import plot_selection
-
     pids, xyz, blocks = beam
     xyz = xyz + np.column_stack([np.zeros(200), np.sin(np.arange(200)), np.zeros(200)])
     r = select_points(blocks, pids, xyz=xyz)
@@ -324,7 +319,7 @@ def test_fast_dopt_equals_straightforward_reference():
     rng = np.random.default_rng(17)
     blocks = [rng.standard_normal((40, 2, k)) for k in (7, 8, 9)]
     want = _reference_dopt(blocks, 9)
-    got, stop = _dopt_order(blocks, 9, np.zeros(0, np.int64), lazy=True)
+    got, stop = dopt_order(blocks, 9, np.zeros(0, np.int64), lazy=True)
     assert stop == "count"
     assert got.tolist() == want
 
@@ -335,8 +330,8 @@ def test_fast_dopt_equals_full_rescoring_on_many_candidates():
     rng = np.random.default_rng(23)
     blocks = [rng.standard_normal((3000, 2, k)) / 50 for k in (20, 24)]
     forced = np.array([5, 2999])
-    a, _ = _dopt_order(blocks, 30, forced, lazy=True)
-    b, _ = _dopt_order(blocks, 30, forced, lazy=False)
+    a, _ = dopt_order(blocks, 30, forced, lazy=True)
+    b, _ = dopt_order(blocks, 30, forced, lazy=False)
     assert a.tolist() == b.tolist()
     assert a[:2].tolist() == [5, 2999]
 
@@ -360,10 +355,8 @@ def test_downdated_states_match_direct_computation():
 
 
 def test_tall_singular_values_gram_and_tsqr_paths():
-    from lsqi_prep.select import _svals_tall
-
     rng = np.random.default_rng(31)
     x = rng.standard_normal((3000, 12))
-    np.testing.assert_allclose(_svals_tall(x), scipy.linalg.svdvals(x), rtol=1e-10)
+    np.testing.assert_allclose(svals_tall(x), scipy.linalg.svdvals(x), rtol=1e-10)
     bad = x @ np.diag(np.logspace(0, -7, 12))  # cond 1e7: the QR path
-    np.testing.assert_allclose(_svals_tall(bad), scipy.linalg.svdvals(bad), rtol=1e-9)
+    np.testing.assert_allclose(svals_tall(bad), scipy.linalg.svdvals(bad), rtol=1e-9)

@@ -18,16 +18,13 @@ import yaml
 
 from lsqi_prep.build import build_table
 from lsqi_prep.errors import ManifestError, SelectionError
-from lsqi_prep.manifest import load_manifest
-from lsqi_prep.select import _dopt_order, candidate_blocks, random_baseline
-from lsqi_prep.select_build import (
-    AutoOptions,
-    auto_gridpoints,
-    auto_options,
-    load_models,
-    pick_for_manifest,
-    vehicle_geometry,
-)
+from lsqi_prep.gridpoints.baselines import random_baseline
+from lsqi_prep.gridpoints.dopt import dopt_order
+from lsqi_prep.gridpoints.plan import choose_gridpoints, pick_for_manifest, vehicle_geometry
+from lsqi_prep.gridpoints.quality import candidate_blocks
+from lsqi_prep.load import load_models
+from lsqi_prep.manifest import AutoOptions, load_manifest
+from lsqi_prep.runtime import load
 from lsqi_prep.validate import validate_file
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_fems"
@@ -96,7 +93,7 @@ def test_dopt_first_k_rows_equal_qr_pivoting_on_sample_models(sample, component)
         s = scipy.linalg.svdvals(blk[:, 0, :])
         r = int(np.sum(s > 1e-8 * s[0]))
         assert r >= 3
-        order, _ = _dopt_order([blk], r, np.zeros(0, np.int64))
+        order, _ = dopt_order([blk], r, np.zeros(0, np.int64))
         _, piv = scipy.linalg.qr(blk[:, 0, :].T, mode="r", pivoting=True)
         assert order.tolist() == piv[:r].tolist(), lm.spec.name
 
@@ -135,7 +132,8 @@ def test_cond_below_gives_fewest_points_reaching_it(sample):
     r = pick_for_manifest(m2, loaded).result
     assert r.stop == "max_cond" and r.chosen.worst_cond <= target
     with pytest.raises(SelectionError, match="max_cond"):
-        pick_for_manifest(man, loaded, auto_options(man).override(cond_below=1.0))
+        g = man.gridpoints
+        pick_for_manifest(man, loaded, dataclasses.replace(g, auto=g.auto.override(cond_below=1.0)))
 
 
 def test_pool_from_ranges_and_missing_points_named(sample):
@@ -156,7 +154,10 @@ def test_pool_from_ranges_and_missing_points_named(sample):
         ({"count": 10, "cond_below": 100}, r"line \d+: gridpoints.cond_below: give count or"),
         ({"count": "ten"}, r"gridpoints.count: expected an integer, found 'ten'"),
         ({"selection": "best"}, r"gridpoints.selection: expected one of \['dopt', 'efi', 'qr'\]"),
-        ({"selection": {"method": "qr", "speed": 1}}, r"gridpoints.selection.speed: unknown key"),
+        (
+            {"selection": {"method": "qr", "speed": 1}},
+            r"gridpoints.selection: unknown key .speed.; expected one of",
+        ),
         ({"selection": {"refine": "maybe"}}, r"gridpoints.selection.refine: expected true"),
         ({"candidates": {"radius": -1}}, r"gridpoints.candidates.radius: expected a value >= 0"),
         ({"candidates": {"box": [1, 0, 0, 1, 0, 1]}}, r"gridpoints.candidates.box: expected"),
@@ -166,13 +167,16 @@ def test_pool_from_ranges_and_missing_points_named(sample):
             r"gridpoints.candidates.exclude\[0\]: expected a "
             r"value >= 1",
         ),
-        ({"candidates": {"axis": [1, 0, 0]}}, r"gridpoints.candidates.axis: unknown key"),
+        (
+            {"candidates": {"axis": [1, 0, 0]}},
+            r"gridpoints.candidates: unknown key .axis.; expected one of",
+        ),
     ],
 )
 def test_option_errors_name_file_line_and_key(tmp_path, spec, match):
     path = sample_manifest(tmp_path, {"method": "auto", **spec})
     with pytest.raises(ManifestError, match=match) as exc:
-        auto_options(load_manifest(path))
+        load_manifest(path)
     assert exc.value.path == str(path) and exc.value.line is not None
 
 
@@ -192,7 +196,7 @@ def test_geometric_filter_without_geometry_is_refused(sample):
     with pytest.raises(ManifestError, match="no model gives a 'geometry' file"):
         pick_for_manifest(m2, bare)
     # Without filters the selection needs no geometry (evenly spaced then follows the ids).
-    ids, notes = auto_gridpoints(man, bare)
+    ids, notes = choose_gridpoints(man, bare)
     assert notes["gridpoint_method"] == "auto" and len(ids) == notes["gridpoint_count"]
 
 
@@ -201,7 +205,7 @@ def test_build_with_method_auto_writes_a_valid_table(sample):
     out = tmp / "auto.h5"
     build_table(man, out)
     assert [f for f in validate_file(out) if f.severity == "error"] == []
-    ids, notes = auto_gridpoints(man, loaded)
+    ids, notes = choose_gridpoints(man, loaded)
     assert notes["gridpoint_ids"] == ids and notes["gridpoint_worst_cond"] > 0
     with h5py.File(out, "r") as h:
         names = [n.decode() if isinstance(n, bytes) else str(n) for n in h["model_names"][()]]
@@ -210,8 +214,6 @@ def test_build_with_method_auto_writes_a_valid_table(sample):
             info = json.loads(h[f"models/{name}/provenance"].attrs["build_info"])
             assert info["gridpoint_method"] == "auto" and info["gridpoint_ids"] == ids
             assert info["gridpoint_worst_cond"] == pytest.approx(notes["gridpoint_worst_cond"])
-    from lsqi_prep.runtime import load
-
     tab = load(out)
     for name in names:
         # Every model fits on exactly the chosen points, in the order chosen.

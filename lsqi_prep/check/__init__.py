@@ -30,10 +30,17 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LsqiError, SelectionError
+from ..factors import factor_model
+from ..gridpoints.plan import choose_gridpoints
+from ..load import ModelFiles
+from ..manifest import load_manifest
+from ..prepare import attach_companion, model_dofs
+from ..readers import pick_subcase, read_eigenvalues
+from ..readers.bdf import read_geometry
 from .config import CheckConfig, load_config
 from .findings import CODES, Collector, Finding, exit_code
 from .modelset import ModelInput, check_modelset
-from .modes import check_file, check_geometry, check_gridpoints
+from .modes import check_file, check_geometry, check_gridpoints, check_sets, read_for_check
 from .report import to_json, to_junit, to_text
 from .tables import check_table, is_table_file
 
@@ -114,11 +121,7 @@ def run_checks(
     if not files and manifest is None:
         raise SelectionError("expected at least one FILE or a manifest to check, found none")
     out = Collector(cfg.severity)
-    man = None
-    if manifest is not None:
-        from ..manifest import load_manifest
-
-        man = load_manifest(manifest)
+    man = None if manifest is None else load_manifest(manifest)
     covered = set() if man is None else {Path(m.source).resolve() for m in man.models}
     for f in files:
         if Path(f).resolve() in covered:
@@ -133,40 +136,23 @@ def run_checks(
 
 
 def _check_manifest(man, out: Collector, cfg: CheckConfig) -> None:
-    from .. import build
-    from ..gridpoints import choose_gridpoints
-
+    """Each model's files (read once) with what the manifest says about them, then the model
+    set prepared, gridpoints chosen and factored exactly as the build does it."""
     mfile = str(man.path)
-    for spec in man.models:
-        companion = None
-        if spec.eigenvalues is not None:
-
-            def companion(ms, spec=spec):
-                return build.attach_companion(ms, spec)
-
-        res = check_file(
-            spec.source,
-            out,
-            cfg,
-            format=spec.format,
-            subcase=spec.subcase,
-            declared_mass_normalized=spec.mass_normalized,
-            companion=companion,
-            label=spec.name,
-        )
-        if spec.geometry is not None and res.sets:
-            out.ran_on(str(spec.source), ["GP005-geometry", "MS013-frame"])
-            geometry = _geometry(spec, out)
-            if geometry is not None:
-                ids = man.gridpoints.explicit_ids()
-                for ms, label in zip(res.sets, res.labels, strict=True):
-                    check_geometry(ms, geometry, ids, out, file=str(spec.source), model=label)
-
-    # The model set, prepared as the build prepares it.
-    loaded = []
-    for spec in man.models:
+    files = [_model_files(spec, man, out, cfg) for spec in man.models]
+    prepared = []
+    points = man.gridpoints.reader_filter()
+    for spec, mf in zip(man.models, files, strict=True):
+        if mf is None:
+            out.add(
+                "MX009-skipped",
+                f"model {spec.name} cannot be read, so the model set is not checked",
+                file=mfile,
+                model=spec.name,
+            )
+            return
         try:
-            lm = build.load_selected(spec, man.modes, points=man.gridpoints.explicit_ids())
+            prepared.append(mf.prepare(man.modes, points))
         except LsqiError as e:
             out.add(
                 "MX009-skipped",
@@ -175,38 +161,101 @@ def _check_manifest(man, out: Collector, cfg: CheckConfig) -> None:
                 model=spec.name,
             )
             return
-        loaded.append(lm)
     try:
-        chosen, _ = choose_gridpoints(man, loaded)
+        chosen, notes = choose_gridpoints(man, prepared)
     except LsqiError as e:
         out.add("MX009-skipped", f"gridpoints cannot be chosen: {e}", file=mfile)
         return
     models = []
-    for lm in loaded:
-        dofs = build.model_dofs(lm.modes, chosen, man.components)
+    for pm in prepared:
+        dofs = model_dofs(pm.modes, chosen, man.components)
         check_gridpoints(
-            lm.modes,
+            pm.modes,
             dofs,
             out,
             cfg,
-            file=str(lm.spec.source),
-            model=lm.spec.name,
+            file=str(pm.spec.source),
+            model=pm.spec.name,
             declared_mass_normalized=True,
         )
-        rigid = np.isin(lm.modes.mode_ids, lm.info.get("rigid_modes", []))
-        models.append(ModelInput(lm.spec.name, lm.modes, rigid, dofs))
+        rigid = np.isin(pm.modes.mode_ids, pm.info.get("rigid_modes", []))
+        models.append(ModelInput(pm.spec.name, pm.modes, rigid, dofs, _record(pm, dofs, notes)))
     transitions = [
         (t.from_, t.to, t.energy_retention_v, t.energy_retention_t) for t in man.transitions
     ]
     check_modelset(models, out, cfg, transitions=transitions, file=mfile)
 
 
-def _geometry(spec, out: Collector):
-    from ..readers.bdf import read_geometry
+def _record(pm, dofs, notes):
+    """The table record of a model at its gridpoints (None when it cannot be factored: the
+    gridpoint checks above say why)."""
+    if dofs.shape[0] < pm.modes.n_modes:
+        return None
+    try:
+        return factor_model(pm, dofs, notes).record
+    except LsqiError:
+        return None
 
+
+def _model_files(spec, man, out: Collector, cfg: CheckConfig) -> ModelFiles | None:
+    """Read a model's source, companion and geometry once, checking each as it comes."""
+    src = str(spec.source)
+    contents = read_for_check(spec.source, out, format=spec.format, label=spec.name)
+    if contents is None:
+        return None
+    sets = contents.sets
+    if spec.subcase is not None:
+        try:
+            sets = (pick_subcase(sets, spec.subcase, src),)
+        except LsqiError as e:
+            out.add("MS001-read", str(e), file=src, model=spec.name)
+            return None
+    companion = None
+    checked = sets
+    if spec.eigenvalues is not None:
+        try:
+            companion = tuple(read_eigenvalues(spec.eigenvalues))
+        except LsqiError as e:
+            out.add("MS004-printed", f"companion eigenvalue source: {e}", file=src, model=spec.name)
+        else:
+            checked = tuple(_with_companion(ms, companion, spec, out) for ms in sets)
+    res = check_sets(
+        src,
+        checked,
+        contents.tables,
+        out,
+        cfg,
+        declared_mass_normalized=spec.mass_normalized,
+        label=spec.name,
+    )
+    geometry = None
+    if spec.geometry is not None:
+        out.ran_on(src, ["GP005-geometry", "MS013-frame"])
+        geometry = _geometry(spec, out)
+        if geometry is not None:
+            points = man.gridpoints.points if man.gridpoints.method == "explicit" else None
+            for ms, label in zip(res.sets, res.labels, strict=True):
+                check_geometry(ms, geometry, points, out, file=src, model=label)
+    return ModelFiles(spec, contents.format, sets, contents.tables, companion, geometry)
+
+
+def _with_companion(ms, tables, spec, out: Collector):
+    try:
+        return attach_companion(ms, tables, spec)
+    except LsqiError as e:
+        out.add(
+            "MS004-printed",
+            f"companion eigenvalue source: {e}",
+            file=str(spec.source),
+            model=spec.name,
+        )
+        return ms
+
+
+def _geometry(spec, out: Collector):
     try:
         return read_geometry(spec.geometry)
-    except (LsqiError, ValueError) as e:
+    except LsqiError as e:
         out.add(
             "MS013-frame",
             f"the geometry cannot be read, so the output frames of model "

@@ -8,8 +8,9 @@ For consecutive models (flight order) on the DOFs both share:
   within such a group is an equally valid eigenbasis;
 - lost, new and swapped (order-changed) modes are reported;
 - for representative states (each source mode excited alone at unit energy, and a few random
-  states) the energy ratios ``V1/V0`` and ``T1/T0`` of the unconstrained pinv fit
-  (``np.linalg.lstsq``) are set beside LSQI's, with the LSQI fit residual.  A pinv ratio far
+  states) the energy ratios ``V1/V0`` and ``T1/T0`` of the unconstrained pinv fit are set
+  beside LSQI's, with the LSQI fit residual, both through the runtime's transition
+  (:class:`lsqi_prep.runtime.Transition`) on the models as the build stores them.  A pinv ratio far
   above 1 forecasts the "twang" (a jump of strain energy at the switch) the paper describes.
 
 The mode sets given here must be mass-normalized (MATH.md section 1).
@@ -25,7 +26,10 @@ import scipy.linalg
 import scipy.optimize
 
 from ..errors import LsqiError
+from ..factors import model_record
 from ..modeset import ModeSet
+from ..runtime import Transition
+from ..table import TableModel
 from .config import CheckConfig
 from .findings import Collector
 
@@ -66,12 +70,17 @@ class ModelInput:
     fit_dofs : (m, 2) int64 or None
         The gridpoint DOFs a fit *into* this model uses; all DOFs shared with the source
         when None.
+    record : TableModel or None
+        The model as the build would store it (at ``fit_dofs``): the energy forecast then
+        runs the runtime's transition on exactly what a simulator gets.  When None, a record
+        is formed from ``modes`` at the fit DOFs.
     """
 
     name: str
     modes: ModeSet
     rigid: np.ndarray
     fit_dofs: np.ndarray | None = None
+    record: TableModel | None = None
 
 
 def _common(a: ModeSet, b: ModeSet) -> np.ndarray:
@@ -251,35 +260,39 @@ class EnergyForecast:
 def energy_forecast(
     src: ModelInput, dst: ModelInput, config: CheckConfig, rho: tuple[float, float] | None = None
 ) -> EnergyForecast:
-    """pinv and LSQI energy ratios of the transition ``src -> dst``.
+    """pinv and LSQI energy ratios of the transition ``src -> dst``, as the runtime applies it.
 
     States: every elastic source mode alone with unit strain energy (``eta0 = e_i / omega_i``),
     every source mode alone with unit kinetic energy (``eta0' = e_i``), and
     ``modelset.random_states`` random states of unit energy (seeded by ``modelset.seed``).
+    Each goes through :class:`lsqi_prep.runtime.Transition` with the methods ``pinv`` and
+    ``lsqi``.
 
     Parameters
     ----------
     src, dst : ModelInput
-        Mass-normalized.  The fit uses ``dst.fit_dofs`` (default: DOFs both have).
+        Mass-normalized.  The fit uses ``dst.record`` (or ``dst.fit_dofs``, default the DOFs
+        both have).
     rho : (float, float), optional
         Energy retention (potential, kinetic); default ``modelset.energy_retention``.
 
     Raises
     ------
     LsqiError
-        From the GSVD when the target's shapes at the fit DOFs are rank deficient.
+        When the target's shapes at the fit DOFs are rank deficient, or the source lacks the
+        target's DOFs.
     """
-    from ..gsvd import gsvd_factors
-    from ..lsqi import lsqi_solve
-
     c = config.modelset
-    rho_v, rho_t = (c["energy_retention"],) * 2 if rho is None else rho
-    dofs = _common(src.modes, dst.modes) if dst.fit_dofs is None else dst.fit_dofs
-    A = dst.modes.restrict(dofs).shapes
-    S = src.modes.restrict(dofs).shapes
-    w = np.where(dst.rigid, 0.0, dst.modes.omega)
-    fac_v = gsvd_factors(A, w)
-    fac_t = gsvd_factors(A, np.ones(dst.modes.n_modes))
+    rho = (c["energy_retention"],) * 2 if rho is None else tuple(rho)
+    target = dst.record
+    if target is None:
+        dofs = _common(src.modes, dst.modes) if dst.fit_dofs is None else dst.fit_dofs
+        target = model_record(dst.modes, dofs, name=dst.name).record
+    source = src.record
+    if source is None or not _has(source.dofs, target.dofs):
+        source = model_record(src.modes, target.dofs, name=src.name).record
+    pinv = Transition(source, target, "pinv", rho)
+    lsqi = Transition(source, target, "lsqi", rho)
     om_src = src.modes.omega
     el = np.flatnonzero(~src.rigid & (om_src > 0))
     ids = src.modes.mode_ids
@@ -308,22 +321,21 @@ def energy_forecast(
         if value > worst[key][0]:
             worst[key] = (value, name)
 
-    def fit(eta, name, fac, weight, alpha, store, pkey):
-        b = S @ eta
-        nb = np.linalg.norm(b)
-        if nb == 0:
-            return
-        x_p = np.linalg.lstsq(A, b, rcond=None)[0]
-        note(pkey, float(np.sum((weight * x_p) ** 2)), name)
-        res = lsqi_solve(fac, b, alpha)
-        store.append(float(np.sum((weight * res.x) ** 2)))
-        note("res", float(np.linalg.norm(A @ res.x - b) / nb), name)
-
+    zero = np.zeros(k)
     for eta, name in zip(disp, disp_names, strict=True):
-        fit(eta, name, fac_v, w, np.sqrt(rho_v), lv, "pv")
-    ones = np.ones(dst.modes.n_modes)
-    for eta, name in zip(vel, vel_names, strict=True):
-        fit(eta, name, fac_t, ones, np.sqrt(rho_t), lt, "pt")
+        if not np.any(pinv.S @ eta):
+            continue
+        d = lsqi.apply(eta, zero).diagnostics
+        note("pv", pinv.apply(eta, zero).diagnostics.potential_after, name)
+        lv.append(d.potential_after)
+        note("res", d.displacement_residual, name)
+    for eta_dot, name in zip(vel, vel_names, strict=True):
+        if not np.any(pinv.S @ eta_dot):
+            continue
+        d = lsqi.apply(zero, eta_dot).diagnostics
+        note("pt", pinv.apply(zero, eta_dot).diagnostics.kinetic_after, name)
+        lt.append(d.kinetic_after)
+        note("res", d.velocity_residual, name)
 
     def span(v):
         return (min(v), max(v)) if v else (np.nan, np.nan)
@@ -339,6 +351,12 @@ def energy_forecast(
         residual_state=worst["res"][1],
         n_states=len(disp) + len(vel),
     )
+
+
+def _has(dofs: np.ndarray, want: np.ndarray) -> bool:
+    """Whether every row of ``want`` is a row of ``dofs`` ((n, 2) point, component)."""
+    keys = set(map(tuple, np.asarray(dofs).tolist()))
+    return all(tuple(r) in keys for r in np.asarray(want).tolist())
 
 
 def check_modelset(

@@ -14,8 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import readers
 from ..errors import LsqiError, ReadError, listed
+from ..ids import IdSet
 from ..modeset import ModeSet
+from ..prepare import rigid_mask
 from .config import CheckConfig
 from .findings import ERROR, WARNING, Collector
 
@@ -59,8 +62,6 @@ def rigid_body_mask(ms: ModeSet, ratio: float) -> np.ndarray:
     Frequencies are ``sqrt(|eigenvalue|) / 2 pi`` here (as Nastran prints them), so a rigid
     mode with a round-off eigenvalue of either sign counts by its magnitude.
     """
-    from ..build import rigid_mask
-
     f = np.sqrt(np.abs(ms.eigenvalues)) / (2.0 * np.pi)
     return rigid_mask(np.where(np.isfinite(f), f, np.inf), ratio)
 
@@ -482,7 +483,7 @@ def _rank_and_cond(A, mode_ids, out, config, at, points) -> None:
 def check_geometry(
     ms: ModeSet,
     geometry,
-    point_ids: Sequence[int] | None,
+    points: IdSet | None,
     out: Collector,
     *,
     file: str | None = None,
@@ -494,13 +495,13 @@ def check_geometry(
     Parameters
     ----------
     geometry : lsqi_prep.geometry.Geometry
-    point_ids : sequence of int, optional
+    points : IdSet, optional
         The selected points; all grid points of the mode set when omitted.
     """
     out.ran_on(file, ["GP005-geometry", "MS013-frame"])
     at = {"file": file, "model": model}
     grids = ms.point_ids[ms.point_types == "G"]
-    sel = grids if point_ids is None else np.intersect1d(np.asarray(point_ids, np.int64), grids)
+    sel = grids if points is None else points.select(grids)
     _, found = geometry.lookup(sel)
     if not np.all(found):
         out.add(
@@ -543,7 +544,6 @@ def check_file(
     format: str | None = None,
     subcase: int | None = None,
     declared_mass_normalized: bool = False,
-    companion=None,
     label: str | None = None,
 ) -> FileResult:
     """Read a mode-set file and run the per-mode-set checks on each of its subcases.
@@ -558,10 +558,7 @@ def check_file(
     subcase : int, optional
         Check only this subcase (default: every subcase of the file).
     declared_mass_normalized : bool
-        The manifest states the vectors are mass-normalized.
-    companion : callable, optional
-        ``companion(ms) -> ModeSet`` attaching generalized masses from a companion source
-        (raising :class:`~lsqi_prep.errors.LsqiError` when it does not fit).
+        The mode sets are declared mass-normalized.
     label : str, optional
         Model name for findings (default: file name, with the subcase when needed).
 
@@ -570,53 +567,78 @@ def check_file(
     FileResult
         With no sets when the file could not be read.
     """
-    from .. import readers
+    file = str(path)
+    contents = read_for_check(path, out, format=format, label=label)
+    if contents is None:
+        return FileResult(file, (), ())
+    sets = contents.sets
+    if subcase is not None:
+        try:
+            sets = (readers.pick_subcase(sets, subcase, file),)
+        except LsqiError as e:
+            out.add("MS001-read", str(e), file=file, model=label)
+            return FileResult(file, (), ())
+    return check_sets(
+        file,
+        sets,
+        contents.tables,
+        out,
+        config,
+        declared_mass_normalized=declared_mass_normalized,
+        label=label,
+    )
 
+
+def read_for_check(
+    path: str | Path, out: Collector, *, format: str | None = None, label: str | None = None
+):
+    """The file's :class:`~lsqi_prep.readers.FileContents`, or None with a finding (IO001,
+    IO002 or MS001) saying why it cannot be read."""
     file = str(path)
     out.ran_on(file, ["IO001-missing", "IO002-format", "MS001-read"])
     p = Path(path)
     if not p.exists() or p.is_dir():
         what = "no such file" if not p.exists() else "expected a file, found a directory"
         out.add("IO001-missing", what, file=file)
-        return FileResult(file, (), ())
+        return None
     try:
         reader = readers.detect_format(p) if format is None else readers.formats()[format]
     except ReadError as e:
         out.add("IO002-format", str(e), file=file)
-        return FileResult(file, (), ())
+        return None
     except KeyError:
         out.add(
             "IO002-format",
             f"format {format!r} is not one of {sorted(readers.formats())}",
             file=file,
         )
-        return FileResult(file, (), ())
+        return None
     try:
-        sets = readers.read_all(p, format=reader.name)
-        if subcase is not None:
-            sets = [readers.pick_subcase(sets, subcase, file)]
-    except (LsqiError, ValueError) as e:
+        return readers.read_file(p, format=reader.name)
+    except LsqiError as e:
         out.add("MS001-read", str(e), file=file, model=label)
-        return FileResult(file, (), ())
-    tables = []
-    if reader.read_eigenvalues is not None:
-        try:
-            tables = reader.read_eigenvalues(p)
-        except (LsqiError, ValueError) as e:
-            out.add("MS001-read", f"eigenvalue table: {e}", file=file, model=label)
-    labels, checked = [], []
+        return None
+
+
+def check_sets(
+    file: str,
+    sets: Sequence[ModeSet],
+    tables: Sequence,
+    out: Collector,
+    config: CheckConfig,
+    *,
+    declared_mass_normalized: bool = False,
+    label: str | None = None,
+) -> FileResult:
+    """The per-mode-set checks on mode sets already read from ``file`` (one per subcase), and
+    their vectors' eigenvalues against the file's eigenvalue ``tables``."""
+    labels = []
     for ms in sets:
         if label is None:
             name = model_label(file, ms, len(sets))
         else:
             name = label if len(sets) == 1 else f"{label} subcase {ms.subcase}"
         labels.append(name)
-        if companion is not None:
-            try:
-                ms = companion(ms)
-            except LsqiError as e:
-                out.add("MS004-printed", f"companion eigenvalue source: {e}", file=file, model=name)
-        checked.append(ms)
         check_modeset(
             ms,
             out,
@@ -628,7 +650,7 @@ def check_file(
         table = _same_subcase(tables, ms.subcase, len(sets))
         if table is not None:
             check_printed(ms, table, out, config, file=file, model=name)
-    return FileResult(file, tuple(checked), tuple(labels))
+    return FileResult(file, tuple(sets), tuple(labels))
 
 
 def _same_subcase(tables, subcase, n_sets):

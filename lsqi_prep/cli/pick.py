@@ -1,6 +1,6 @@
 """``lsqi-prep pick``: choose the fit gridpoints of a manifest's model set and explain them.
 
-A thin adapter over :func:`lsqi_prep.select_build.pick_for_manifest`: it prints the chosen
+A thin adapter over :func:`lsqi_prep.gridpoints.plan.pick_for_manifest`: it prints the chosen
 points with their basic coordinates and, per model, the conditioning of the fit matrix next to
 the best of many random point sets and evenly spaced points; it can write the ids as a file
 the manifest reads (``gridpoints: {file: ...}``) and a PNG of the selection.
@@ -11,81 +11,20 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import json
-import math
 
 import click
 import numpy as np
 
-from ..errors import LsqiError
-from ..select import METHODS, random_baseline
+from ..atomic import atomic_path
+from ..errors import LsqiError, SelectionError
+from ..gridpoints import SELECTION_METHODS
+from ..gridpoints.baselines import random_baseline
+from ..gridpoints.plan import pick_for_manifest
+from ..gridpoints.plot import plot_selection
+from ..ids import IdSet, parse_id_list, read_id_file, write_id_file
+from ..load import load_models
+from ..manifest import load_manifest
 from ._common import guarded
-
-
-def _num(v):
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
-def pick_report(p, baseline, *, manifest: str, seed: int) -> dict:
-    """The JSON document of ``pick``: points, per-model figures, comparisons.
-
-    Parameters
-    ----------
-    p : select_build.ManifestPick
-    baseline : select.RandomBaseline
-        Random sets of the chosen size.
-    """
-    r = p.result
-    best = int(np.argmin(baseline.worst_cond))
-    xyz = p.coordinates(r.point_ids)
-    models = []
-    for j, name in enumerate(p.model_names):
-        models.append(
-            {
-                "name": name,
-                "modes": int(p.n_modes[j]),
-                "cond": _num(r.chosen.cond[j]),
-                "sigma_min": _num(r.chosen.sigma_min[j]),
-                "cond_before_refinement": _num(r.before_refinement.cond[j]),
-                "cond_best_random_set": _num(baseline.cond[best, j]),
-                "cond_evenly_spaced": _num(r.evenly_spaced.cond[j]),
-                "sigma_min_evenly_spaced": _num(r.evenly_spaced.sigma_min[j]),
-                "cond_all_candidates": _num(r.all_candidates.cond[j]),
-                "sigma_min_all_candidates": _num(r.all_candidates.sigma_min[j]),
-            }
-        )
-    cands = p.candidates
-    return {
-        "manifest": manifest,
-        "method": r.method,
-        "refined": bool(r.refined),
-        "stop": r.stop,
-        "components": list(cands.components),
-        "candidates": {
-            "count": int(cands.point_ids.size),
-            "dropped": {name: int(m.size) for name, m in cands.missing},
-        },
-        "points": [
-            {
-                "id": int(pid),
-                "xyz": None if np.any(np.isnan(x)) else [float(v) for v in x],
-                "forced": bool(int(pid) in set(r.forced.tolist())),
-            }
-            for pid, x in zip(r.point_ids, xyz, strict=True)
-        ],
-        "rows": int(r.chosen.n_rows),
-        "models": models,
-        "worst_cond": {
-            "chosen": _num(r.chosen.worst_cond),
-            "before_refinement": _num(r.before_refinement.worst_cond),
-            "best_random_set": _num(baseline.best_worst_cond),
-            "median_random_set": _num(baseline.median_worst_cond),
-            "evenly_spaced": _num(r.evenly_spaced.worst_cond),
-            "all_candidates": _num(r.all_candidates.worst_cond),
-        },
-        "random_sets": {"count": int(baseline.worst_cond.size), "seed": int(seed)},
-        "evenly_spaced_ids": [int(i) for i in r.evenly_spaced_ids],
-    }
 
 
 def _g(v) -> str:
@@ -131,36 +70,22 @@ def _text(doc: dict) -> str:
     return "\n".join(lines)
 
 
-def write_id_file(path, point_ids, header: list[str]) -> None:
-    """Write ids one per line after ``#`` comment lines (the format of ``gridpoints.file``)."""
-    from ..atomic import atomic_text
-
-    with atomic_text(path) as f:
-        for h in header:
-            f.write(f"# {h}\n")
-        for pid in point_ids:
-            f.write(f"{int(pid)}\n")
-
-
 class _IdList(click.ParamType):
     """Point ids on the command line: ``101,105,110-120``."""
 
     name = "IDS"
 
     def convert(self, value, param, ctx):
-        if isinstance(value, tuple):
+        if isinstance(value, IdSet):
             return value
-        out: list[int] = []
-        for tok in str(value).replace(" ", "").split(","):
-            a, dash, b = tok.partition("-")
-            try:
-                lo, hi = int(a), int(b) if dash else int(a)
-            except ValueError:
-                self.fail(f"expected ids like 101,105,110-120, found {tok!r}", param, ctx)
-            if lo < 1 or hi < lo:
-                self.fail(f"expected positive ids and ranges first-last, found {tok!r}", param, ctx)
-            out.extend(range(lo, hi + 1))
-        return tuple(dict.fromkeys(out))
+        try:
+            return parse_id_list(value)
+        except SelectionError as e:
+            self.fail(str(e), param, ctx)
+
+
+def _united(ids: tuple, more: IdSet) -> tuple:
+    return tuple(dict.fromkeys(ids + tuple(more.listed())))
 
 
 class _Box(click.ParamType):
@@ -199,7 +124,7 @@ class _Box(click.ParamType):
 )
 @click.option(
     "--method",
-    type=click.Choice(METHODS),
+    type=click.Choice(SELECTION_METHODS),
     default=None,
     help="Selection method (default: the manifest's, else dopt).",
 )
@@ -270,32 +195,29 @@ def pick(
     every model has with the manifest's components.  The command-line candidate options
     replace the manifest's (--exclude and --force add to them).
     """
-    from ..manifest import load_manifest
-    from ..select_build import auto_options, load_models, pick_for_manifest
-
     if count is not None and cond_below is not None:
         raise click.UsageError("give --count or --cond-below, not both")
+    if all_points and ids_file is not None:
+        raise click.UsageError("give --all-points or --ids-file, not both")
     if plot is not None and importlib.util.find_spec("matplotlib") is None:
         raise LsqiError(
             "--plot needs matplotlib, which is not installed (pip install 'lsqi-prep[plot]')"
         )
     man = load_manifest(manifest)
-    opts = auto_options(man).override(count=count, cond_below=cond_below, method=method)
-    if all_points and ids_file is not None:
-        raise click.UsageError("give --all-points or --ids-file, not both")
+    spec = man.gridpoints
+    opts = spec.auto.override(count=count, cond_below=cond_below, method=method)
+    pool = spec.points
     if all_points:
-        opts = dataclasses.replace(opts, pool=None)
+        pool = IdSet()
     if ids_file is not None:
-        from ..candidates import read_id_file
-
-        opts = dataclasses.replace(opts, pool=tuple(int(i) for i in read_id_file(ids_file)))
+        pool = IdSet(read_id_file(ids_file))
     if exclude:
-        opts = dataclasses.replace(opts, exclude=tuple(dict.fromkeys(opts.exclude + exclude)))
+        opts = dataclasses.replace(opts, exclude=_united(opts.exclude, exclude))
     if force:
-        opts = dataclasses.replace(opts, force=tuple(dict.fromkeys(opts.force + force)))
+        opts = dataclasses.replace(opts, force=_united(opts.force, force))
     opts = opts.override(radius=radius, box=box)
-    loaded = load_models(man, opts)
-    p = pick_for_manifest(man, loaded, opts)
+    spec = dataclasses.replace(spec, method="auto", points=pool, auto=opts)
+    p = pick_for_manifest(man, load_models(man, spec), spec)
     geo = p.geometry
     if plot is not None and geo is None:
         raise LsqiError(
@@ -304,11 +226,8 @@ def pick(
     base = random_baseline(
         p.blocks, p.result.point_ids.size, random_sets, np.random.default_rng(seed)
     )
-    doc = pick_report(p, base, manifest=str(manifest), seed=seed)
+    doc = p.report(base, manifest=str(manifest), seed=seed)
     if plot is not None:
-        from ..atomic import atomic_path
-        from ..select_plot import plot_selection
-
         with atomic_path(plot, suffix=".png") as tmp:
             plot_selection(
                 p.result,

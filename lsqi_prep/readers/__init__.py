@@ -52,6 +52,7 @@ class Reader:
     extensions: tuple[str, ...]
     read: Callable[..., list[ModeSet]]
     read_eigenvalues: Callable[..., list[EigenTable]] | None = None
+    read_contents: Callable[..., tuple] | None = None
     sniff: Callable[[str], bool] | None = None
     description: str = ""
 
@@ -66,12 +67,23 @@ def register(
     read: Callable[..., list[ModeSet]],
     *,
     read_eigenvalues: Callable[..., list[EigenTable]] | None = None,
+    read_contents: Callable[..., tuple] | None = None,
     sniff: Callable[[str], bool] | None = None,
     description: str = "",
 ) -> None:
-    """Make a format known to :func:`read` (called by each reader module on import)."""
+    """Make a format known to :func:`read` (called by each reader module on import).
+
+    ``read_contents(source, points=None) -> (sets, tables)``, where given, reads the mode sets
+    and the eigenvalue tables in one pass (:func:`read_file` uses it).
+    """
     _REGISTRY[name] = Reader(
-        name, tuple(e.lower() for e in extensions), read, read_eigenvalues, sniff, description
+        name,
+        tuple(e.lower() for e in extensions),
+        read,
+        read_eigenvalues,
+        read_contents,
+        sniff,
+        description,
     )
 
 
@@ -186,6 +198,41 @@ def read(
 ) -> ModeSet:
     """The mode set of one subcase of ``source`` (see :func:`read_all`)."""
     return pick_subcase(read_all(source, format=format, points=points), subcase, _name(source))
+
+
+@dataclasses.dataclass(frozen=True)
+class FileContents:
+    """Everything a mode-set file holds, read once.
+
+    Attributes
+    ----------
+    format : str
+        The reader that read it.
+    sets : tuple of ModeSet
+        One per subcase, in file order.
+    tables : tuple of EigenTable
+        The eigenvalue tables printed in the file (empty where the format prints none).
+    """
+
+    format: str
+    sets: tuple
+    tables: tuple
+
+
+def read_file(source: Source, *, format: str | None = None, points=None) -> FileContents:
+    """The mode sets and eigenvalue tables of ``source``, each file opened once where the
+    reader can (see :func:`register`); errors as :func:`read_all`."""
+    reader = _reader(source, format)
+    if not isinstance(source, io.TextIOBase) and not Path(source).is_file():
+        raise ReadError("no such file", path=source)
+    if reader.read_contents is not None:
+        sets, tables = reader.read_contents(source, points=points)
+    else:
+        sets = reader.read(source, points=points)
+        tables = [] if reader.read_eigenvalues is None else reader.read_eigenvalues(source)
+    if not sets:
+        raise ReadError("no real eigenvectors found", path=_name(source))
+    return FileContents(reader.name, tuple(sets), tuple(tables))
 
 
 def read_eigenvalues(source: Source, *, format: str | None = None) -> list[EigenTable]:

@@ -1210,6 +1210,11 @@ def read(source, *, points=None) -> list[ModeSet]:
         field that is not a number, a mode whose points differ from the other modes of its
         subcase, a mode printed twice, only complex eigenvectors in the file.
     """
+    return read_contents(source, points=points)[0]
+
+
+def read_contents(source, *, points=None) -> tuple[list[ModeSet], list[F06EigenTable]]:
+    """:func:`read` and :func:`read_eigenvalues` in one pass over the file."""
     with _Input(source) as inp:
         scan, rows = _scan_vectors(inp, points)
         tables = _parse_tables(
@@ -1220,7 +1225,7 @@ def read(source, *, points=None) -> list[ModeSet]:
             [None if x == _NONE else int(x) for x in scan.h_sub.tolist()],
         )
         prov = Provenance(inp.name, inp.sha256, "f06")
-    return _assemble(rows, tables, prov.path, prov)
+    return _assemble(rows, tables, prov.path, prov), [_to_eigentable(t) for t in tables]
 
 
 def read_vectors(source, *, points=None) -> list[F06Vector]:
@@ -1319,6 +1324,7 @@ register(
     ("f06",),
     read,
     read_eigenvalues=read_eigenvalues,
+    read_contents=read_contents,
     sniff=_sniff,
     description="Nastran printed output (real eigenvalues and eigenvectors)",
 )

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import LsqiError
+from ..errors import LsqiError
 
 
 def plot_selection(

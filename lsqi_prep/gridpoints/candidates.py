@@ -1,11 +1,11 @@
 """Candidate point sets for gridpoint selection.
 
-A candidate set is built from any of: explicit ids, inclusive id ranges, files of ids, a named
-list of load-path grids, and geometric filters on basic coordinates (within a radius of the
-vehicle axis, within a box).  Exclusions are removed, forced inclusions added, and the result
-is restricted to the points that every participating model has with all requested components.
-Across a staging event the models with fewer points (the upper stage) therefore decide: the
-set is the intersection.
+A candidate set is built from a pool of ids (:class:`~lsqi_prep.ids.IdSet`: ids and
+inclusive ranges, never expanded), a named list of load-path grids, and geometric filters on
+basic coordinates (within a radius of the vehicle axis, within a box).  Exclusions are removed,
+forced inclusions added, and the result is restricted to the points that every participating
+model has with all requested components.  Across a staging event the models with fewer points
+(the upper stage) therefore decide: the set is the intersection.
 
 Geometry is passed as plain arrays (``point_ids`` (n,) and ``xyz`` (n, 3) in the basic frame),
 so this module needs no geometry reader.
@@ -14,14 +14,14 @@ so this module needs no geometry reader.
 from __future__ import annotations
 
 import dataclasses
-import re
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 
-from .arrays import frozen
-from .errors import ManifestError, ReadError, SelectionError
+from ..arrays import frozen
+from ..errors import SelectionError
+from ..geometry import positions
+from ..ids import IdSet, check_ids
 
 _SHOW = 8  # ids shown per model in error messages
 
@@ -52,65 +52,7 @@ class CandidateSet:
 
 
 def _ids(values, field: str) -> np.ndarray:
-    try:
-        a = np.asarray(list(values), dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ManifestError(f"{field}: expected a list of point ids, found {values!r}") from exc
-    if a.size and (not np.all(np.isfinite(a)) or np.any(a != np.rint(a)) or np.any(a < 1)):
-        raise ManifestError(f"{field}: expected positive integer point ids, found {values!r}")
-    return a.astype(np.int64)
-
-
-def read_id_file(path: str | Path) -> np.ndarray:
-    """Point ids from a text file.
-
-    Ids are separated by whitespace, commas or newlines; ``#`` starts a comment.
-
-    Returns
-    -------
-    (n,) int64 in file order.
-
-    Raises
-    ------
-    ReadError
-        Naming the file and line of a token that is not a positive integer, or an empty file.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ReadError(f"cannot read the id file: {exc.strerror}", path=path) from exc
-    out: list[int] = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        body = line.split("#", 1)[0]
-        for tok in re.split(r"[\s,]+", body.strip()):
-            if not tok:
-                continue
-            if not re.fullmatch(r"\+?\d+", tok) or int(tok) < 1:
-                raise ReadError(
-                    f"expected a point id (positive integer), found {tok!r}", path=path, line=lineno
-                )
-            out.append(int(tok))
-    if not out:
-        raise ReadError("expected point ids, found none", path=path)
-    return np.array(out, dtype=np.int64)
-
-
-def ids_from_ranges(ranges, field: str = "ranges") -> np.ndarray:
-    """Ids of inclusive ranges ``[[first, last], ...]``: (n,) int64, sorted, distinct."""
-    parts = []
-    for i, r in enumerate(ranges):
-        try:
-            a, b = (int(v) for v in r)
-            ok = all(float(v) == int(v) for v in r)
-        except (TypeError, ValueError):
-            ok = False
-        if not ok or a < 1 or b < a:
-            raise ManifestError(
-                f"{field}[{i}]: expected [first, last] with 1 <= first <= last, found {r!r}"
-            )
-        parts.append(np.arange(a, b + 1, dtype=np.int64))
-    return np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
+    return np.asarray(check_ids(values, field), dtype=np.int64)
 
 
 def _geometry(point_ids, xyz) -> tuple[np.ndarray, np.ndarray]:
@@ -137,7 +79,7 @@ def radial_distance(xyz, axis_point, axis_direction) -> np.ndarray:
     d = np.asarray(axis_direction, dtype=np.float64).reshape(3)
     nrm = np.linalg.norm(d)
     if not (np.isfinite(nrm) and nrm > 0):
-        raise ManifestError(f"axis_direction: expected a nonzero 3-vector, found {d.tolist()}")
+        raise SelectionError(f"axis_direction: expected a nonzero 3-vector, found {d.tolist()}")
     d = d / nrm
     rel = np.asarray(xyz, dtype=np.float64).reshape(-1, 3) - np.asarray(
         axis_point, dtype=np.float64
@@ -149,7 +91,7 @@ def within_radius(point_ids, xyz, radius: float, axis_point, axis_direction) -> 
     """Ids within ``radius`` of the vehicle axis (inclusive): (m,) int64 sorted."""
     pids, x = _geometry(point_ids, xyz)
     if not (np.isfinite(radius) and radius >= 0):
-        raise ManifestError(f"radius: expected a finite length >= 0, found {radius!r}")
+        raise SelectionError(f"radius: expected a finite length >= 0, found {radius!r}")
     return np.unique(pids[radial_distance(x, axis_point, axis_direction) <= radius])
 
 
@@ -158,7 +100,7 @@ def within_box(point_ids, xyz, box) -> np.ndarray:
     pids, x = _geometry(point_ids, xyz)
     b = np.asarray(box, dtype=np.float64).reshape(-1)
     if b.size != 6 or np.any(b[1::2] < b[0::2]) or np.any(np.isnan(b)):
-        raise ManifestError(
+        raise SelectionError(
             f"box: expected [xmin, xmax, ymin, ymax, zmin, zmax] with min <= max, "
             f"found {np.asarray(box).tolist()}"
         )
@@ -181,9 +123,7 @@ def build_candidates(
     modesets: Sequence,
     *,
     components: Sequence[int] = (2, 3),
-    ids=None,
-    ranges=None,
-    id_files: Sequence[str | Path] = (),
+    pool: IdSet | None = None,
     load_path=None,
     point_ids=None,
     xyz=None,
@@ -204,10 +144,11 @@ def build_candidates(
         Every model that takes part (e.g. both sides of a staging event).
     components : sequence of int
         Components each candidate must have in every model.
-    ids, ranges, id_files, load_path : optional
-        Inclusion lists: explicit ids; inclusive ``[[first, last], ...]``; files of ids (see
-        :func:`read_id_file`); a named list of load-path grids (ids).  When none is given the
-        pool is every point of any model.  Several are united.
+    pool : IdSet, optional
+        The points that may be chosen (ids and inclusive ranges, intersected with the points
+        the models have).  None or empty: every point of any model.
+    load_path : ids, optional
+        A named list of load-path grids, united with the pool.
     point_ids, xyz : (n,) int, (n, 3) float64
         Basic coordinates for the geometric filters and the returned ``xyz``.
     radius : float, optional
@@ -235,8 +176,6 @@ def build_candidates(
     SelectionError
         When the set ends empty or smaller than ``min_points`` (naming which models lacked
         which points), or a forced point is excluded or missing from a model.
-    ManifestError, ReadError
-        Malformed ids, ranges, box, or id files.
     """
     if len(modesets) == 0:
         raise SelectionError("modesets: expected at least one mode set, found none")
@@ -247,20 +186,14 @@ def build_candidates(
     if not comps or any(c < 1 or c > 6 for c in comps):
         raise SelectionError(f"components: expected components in 1..6, found {list(comps)}")
 
-    parts = []
-    if ids is not None:
-        parts.append(_ids(ids, "ids"))
-    if ranges is not None:
-        parts.append(ids_from_ranges(ranges))
-    for f in id_files:
-        parts.append(read_id_file(f))
-    if load_path is not None:
-        parts.append(_ids(load_path, "load_path"))
-    if parts:
-        pool = np.unique(np.concatenate(parts))
+    everywhere = np.unique(np.concatenate([m.point_ids for m in modesets]))
+    if pool or load_path is not None:
+        listed = pool.select(everywhere) if pool else np.zeros(0, np.int64)
+        lp = np.zeros(0, np.int64) if load_path is None else _ids(load_path, "load_path")
+        pool = np.union1d(listed, lp)
         origin = "the requested points"
     else:
-        pool = np.unique(np.concatenate([m.point_ids for m in modesets]))
+        pool = everywhere
         origin = "the points of any model"
 
     geo = None
@@ -316,11 +249,9 @@ def build_candidates(
     if geo is not None:
         gp, gx = geo
         order = np.argsort(gp, kind="stable")
-        pos = np.searchsorted(gp, kept, sorter=order)
-        pos = np.clip(pos, 0, max(gp.size - 1, 0))
-        found = gp.size > 0 and np.all(gp[order[pos]] == kept)
-        if found:
-            out_xyz = frozen(gx[order[pos]])
+        xyz_kept = positions(gp[order], gx[order], kept)
+        if not np.any(np.isnan(xyz_kept)):
+            out_xyz = frozen(xyz_kept)
     return CandidateSet(
         point_ids=frozen(kept),
         forced=frozen(forced),

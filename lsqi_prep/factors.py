@@ -1,0 +1,148 @@
+"""A prepared model at its fit DOFs: both GSVD factor sets, checked, as the table's record.
+
+:func:`factor_model` restricts a :class:`~lsqi_prep.prepare.PreparedModel` to its gridpoint
+DOFs, computes the displacement factors of ``(A, diag(omega))`` and the velocity factors of
+``(A, I)`` (MATH.md section 3) with their checks (section 5), and fills in the one model record
+that the table stores and the runtime turns into transitions
+(:class:`~lsqi_prep.table.TableModel`).  The build writes these records; ``check`` forms its
+transition forecasts from the same records through :mod:`lsqi_prep.runtime`, so a forecast
+cannot disagree with what a simulator gets.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+
+from .errors import NumericalError
+from .geometry import Geometry
+from .gsvd import GsvdFactors, gsvd_factors
+from .modeset import ModeSet
+from .prepare import PreparedModel, point_coordinates
+from .table import TableModel
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FactoredModel:
+    """A model's table record and the factor objects it was filled from.
+
+    Attributes
+    ----------
+    record : TableModel
+        What the table stores and the runtime reads.
+    displacement, velocity : GsvdFactors
+        With their :class:`~lsqi_prep.gsvd.FactorChecks`.
+    """
+
+    record: TableModel
+    displacement: GsvdFactors
+    velocity: GsvdFactors
+
+
+def factors_dict(f: GsvdFactors) -> dict:
+    """The arrays of a factor set under the table's dataset names."""
+    return {"U": f.U, "c": f.c, "s": f.s, "X": f.X, "V": f.V, "w": f.w}
+
+
+def factor_model(pm: PreparedModel, dofs: np.ndarray, notes: dict | None = None) -> FactoredModel:
+    """Restrict a prepared model to ``dofs`` and compute and check both GSVD factor sets.
+
+    Parameters
+    ----------
+    pm : PreparedModel
+    dofs : (m, 2) int64
+        The model's fit DOFs (:func:`lsqi_prep.prepare.model_dofs`); ``m >= k``.
+    notes : dict, optional
+        More JSON-ready notes for the record's provenance (e.g. how gridpoints were chosen).
+
+    Raises
+    ------
+    NumericalError
+        Fewer DOFs than modes, or rank-deficient shapes at the DOFs (naming the model).
+    """
+    spec = pm.spec
+    return model_record(
+        pm.modes,
+        dofs,
+        name=spec.name,
+        time=spec.time,
+        label=spec.label,
+        geometry=pm.geometry,
+        info={**pm.info, **(notes or {})},
+        source=str(spec.source),
+    )
+
+
+def model_record(
+    ms: ModeSet,
+    dofs: np.ndarray,
+    *,
+    name: str,
+    time: float = 0.0,
+    label: str = "",
+    geometry: Geometry | None = None,
+    info: dict | None = None,
+    source: str = "",
+) -> FactoredModel:
+    """The table record of a mass-normalized mode set at ``dofs`` (see :func:`factor_model`)."""
+    if dofs.shape[0] < ms.n_modes:
+        raise NumericalError(
+            f"model {name!r}: {dofs.shape[0]} gridpoint DOFs for {ms.n_modes} modes; the fit "
+            "needs at least as many rows as modes (add gridpoints or components)"
+        )
+    sub = ms.restrict(dofs)
+    try:
+        disp = gsvd_factors(sub.shapes, sub.omega)
+        vel = gsvd_factors(sub.shapes, np.ones(sub.n_modes))
+    except NumericalError as e:
+        where = f" ({source})" if source else ""
+        raise NumericalError(f"model {name!r}{where}: {e}") from None
+    pids = np.array(list(dict.fromkeys(dofs[:, 0].tolist())), dtype=np.int64)
+    info = info or {}
+    prov = sub.provenance
+    gm = info.get("gm_as_read")
+    record = TableModel(
+        name=name,
+        time=float(time),
+        label=label,
+        dofs=sub.dofs,
+        point_ids=sub.point_ids,
+        coordinates=point_coordinates(geometry, pids),
+        shapes=sub.shapes,
+        mode_ids=sub.mode_ids,
+        eigenvalues=sub.eigenvalues,
+        omega=sub.omega,
+        frequencies_hz=sub.frequencies_hz,
+        generalized_mass=np.full(sub.n_modes, np.nan)
+        if gm is None
+        else np.array([gm[int(m)] for m in sub.mode_ids], dtype=float),
+        displacement=factors_dict(disp),
+        velocity=factors_dict(vel),
+        checks={"displacement": disp.checks.to_table(), "velocity": vel.checks.to_table()},
+        provenance={
+            "source_path": source,
+            "source_sha256": prov.sha256 if prov else "",
+            "source_format": prov.format if prov else "",
+            "subcase": -1 if sub.subcase is None else int(sub.subcase),
+            "normalization": info.get("normalization_as_read", ""),
+            "build_info": _build_info(info),
+        },
+    )
+    return FactoredModel(record, disp, vel)
+
+
+def _build_info(info: dict) -> dict:
+    """The notes on a model (rigid modes, gridpoint selection, ...) as plain JSON; the
+    generalized masses as read have their own dataset."""
+    notes = {k: v for k, v in info.items() if k != "gm_as_read"}
+    return json.loads(json.dumps(notes, default=_jsonable))
+
+
+def _jsonable(v):
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.integer, np.floating)):
+        return v.item()
+    return str(v)
