@@ -19,6 +19,7 @@ import numpy as np
 
 from .atomic import atomic_text
 from .errors import ReadError, SelectionError
+from .textio import read_text
 
 #: Largest id count worth handing a reader as an explicit filter (beyond it, read all points
 #: and intersect afterwards).
@@ -133,15 +134,7 @@ def read_id_file(path: str | Path) -> tuple[int, ...]:
         file, or a file with no ids.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise ReadError(
-            f"expected UTF-8 text, found byte 0x{e.object[e.start]:02x} at offset {e.start}",
-            path=path,
-        ) from None
-    except OSError as e:
-        raise ReadError(f"cannot read the id file ({e.strerror})", path=path) from None
+    text = read_text(path, "id file")
     out: list[int] = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         for tok in _TOKEN.split(line.split("#", 1)[0].strip()):

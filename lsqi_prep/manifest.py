@@ -48,6 +48,7 @@ from pathlib import Path
 from .errors import ManifestError, SelectionError
 from .gridpoints import SELECTION_METHODS
 from .ids import IdSet, read_id_file
+from .textio import read_text
 from .yamlutil import check_keys, line_of, load_yaml, require_mapping
 
 FORMAT = "lsqi-prep-manifest/1"
@@ -311,7 +312,7 @@ def load_manifest(path) -> Manifest:
         Naming the file, the line, the key, what was expected and what was found.
     """
     path = Path(path)
-    text = _read_text(path)
+    text = read_text(path, "manifest", ManifestError)
     name = str(path)
     data, lines = load_yaml(io.StringIO(text), name=name)
     ctx = _Ctx(name, lines)
@@ -349,22 +350,6 @@ def load_manifest(path) -> Manifest:
         length_scale,
         trans,
     )
-
-
-def _read_text(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ManifestError("no such file", path=path) from None
-    except IsADirectoryError:
-        raise ManifestError("expected a file, found a directory", path=path) from None
-    except UnicodeDecodeError as e:
-        raise ManifestError(
-            f"expected UTF-8 text, found byte 0x{e.object[e.start]:02x} at offset {e.start}",
-            path=path,
-        ) from None
-    except OSError as e:
-        raise ManifestError(f"cannot read the manifest ({e.strerror})", path=path) from None
 
 
 def _path(value, p, ctx, base) -> Path:

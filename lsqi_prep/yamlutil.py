@@ -19,12 +19,12 @@ import io
 import os
 import re
 from collections.abc import Iterable, Mapping
-from pathlib import Path
 from typing import Any
 
 import yaml
 
 from .errors import ManifestError
+from .textio import read_text
 
 __all__ = ["LineMap", "check_keys", "line_of", "load_yaml", "require_mapping"]
 
@@ -35,7 +35,23 @@ LineMap = dict
 
 
 class _Loader(yaml.SafeLoader):
-    """Safe loader (no arbitrary objects); duplicates are caught while walking the nodes."""
+    """Safe loader (no arbitrary objects); duplicates are caught while walking the nodes.
+
+    Aliases (``*name``) are refused: a manifest or configuration is small and written out in
+    full, and aliases are how a 1 KB document expands to gigabytes ("billion laughs") or
+    refers to itself.
+    """
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise _AliasRefused(event.anchor, event.start_mark.line + 1)
+        return super().compose_node(parent, index)
+
+
+class _AliasRefused(Exception):
+    def __init__(self, anchor, line):
+        self.anchor, self.line = anchor, line
 
 
 # YAML 1.1 (PyYAML) reads ``1e3`` and ``1.0e3`` as strings: its floats need a dot and a signed
@@ -54,19 +70,7 @@ def _read(source, name: str | None) -> tuple[str, str]:
     if isinstance(source, str) and "\n" in source:
         return source, name or "<text>"
     if isinstance(source, (str, os.PathLike)):
-        path = Path(source)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ManifestError("no such file", path=name or path) from None
-        except IsADirectoryError:
-            raise ManifestError("expected a file, found a directory", path=name or path) from None
-        except UnicodeDecodeError as e:
-            raise ManifestError(
-                f"expected UTF-8 text, found byte 0x{e.object[e.start]:02x} at offset {e.start}",
-                path=name or path,
-            ) from None
-        return text, name or str(path)
+        return read_text(source, "YAML file", ManifestError, name), name or str(source)
     raise TypeError(
         f"source: expected a path, a text buffer or YAML text, found {type(source).__name__}"
     )
@@ -106,6 +110,12 @@ def load_yaml(source: str | os.PathLike | io.TextIOBase, *, name: str | None = N
             data = loader.construct_document(node)
         else:
             data = None
+    except _AliasRefused as e:
+        raise ManifestError(
+            f"YAML aliases are not accepted (found *{e.anchor}); write the value out in full",
+            path=name,
+            line=e.line,
+        ) from None
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         what = " ".join(str(p) for p in (e.context, e.problem) if p)

@@ -66,7 +66,7 @@ def test_id_file_empty_missing_and_not_text(tmp_path):
     f.write_text("# nothing\n\n")
     with pytest.raises(ReadError, match="empty.ids: expected point ids, found none"):
         read_id_file(f)
-    with pytest.raises(ReadError, match="nope.ids: cannot read"):
+    with pytest.raises(ReadError, match="nope.ids: no such file"):
         read_id_file(tmp_path / "nope.ids")
     g = tmp_path / "latin.ids"
     g.write_bytes(b"1\n2\xe9\n")

@@ -104,3 +104,26 @@ def test_id_file_errors_name_its_line(tmp_path):
         ReadError, match=r"ids.txt, line 3: expected a point id \(positive integer\), found 'x4'"
     ):
         load_manifest(_write(tmp_path, HEAD + "gridpoints: {file: ids.txt}\n"))
+
+
+@pytest.mark.parametrize(
+    "body, line",
+    [
+        ("models: &m [*m]\ngridpoints: [1]\n", 1),
+        (
+            "x: &a [1, 2, 3]\ny: &b [*a, *a, *a]\nz: [*b, *b, *b]\n"
+            + HEAD.split("\n", 1)[1]
+            + "gridpoints: [1]\n",
+            2,
+        ),
+    ],
+)
+def test_yaml_aliases_are_refused_before_anything_expands(tmp_path, body, line):
+    with pytest.raises(ManifestError, match=rf"line {line}: YAML aliases are not accepted"):
+        load_manifest(_write(tmp_path, body))
+
+
+def test_a_huge_range_is_kept_as_a_range(tmp_path):
+    man = load_manifest(_write(tmp_path, HEAD + "gridpoints: {ranges: [[1, 100000000]]}\n"))
+    assert man.gridpoints.points.ranges == ((1, 100_000_000),)
+    assert man.gridpoints.reader_filter() is None  # read every point, then intersect

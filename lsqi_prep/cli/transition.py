@@ -4,20 +4,20 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
 import click
 import numpy as np
 
 from ..errors import ReadError
 from ..runtime import METHODS, load
+from ..textio import read_text
 from ._common import guarded
 
 
 def read_state(state: str) -> tuple[np.ndarray, np.ndarray]:
     """``(eta, eta_dot)`` from a JSON object in the file ``state`` (``-``: stdin)."""
     name = "<stdin>" if state == "-" else state
-    text = sys.stdin.read() if state == "-" else Path(state).read_text()
+    text = sys.stdin.read() if state == "-" else read_text(state, "state file")
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as e:
