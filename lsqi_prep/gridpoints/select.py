@@ -160,6 +160,117 @@ def select_points(
         Inconsistent arguments, fewer rows than modes (requested or attainable), forced ids
         that are not candidates, or a condition target not met.
     """
+    req = _request(
+        blocks,
+        point_ids,
+        method,
+        count,
+        max_cond,
+        max_count,
+        forced,
+        model_names,
+        efi_fraction,
+        refine,
+        xyz,
+        axis_direction,
+    )
+    order, stop = _engine(req, method, max_cond, efi_fraction, lazy)
+    blocks, n = req.blocks, req.n
+    greedy_quality = fit_quality(blocks, order)
+    refined = False
+    if refine is not False and order.size > req.forced_idx.size:
+        pool_size = min(n, int(refine_pool))
+        if refine is True or exchange_cost(blocks, order.size, pool_size) <= 1e9:
+            order = exchange(blocks, order, req.forced_idx.size, exchange_pool(blocks, pool_size))
+            refined = True
+    even = evenly_spaced(n, order.size, req.coordinate)
+    return SelectionResult(
+        point_ids=frozen(req.pids[order]),
+        index=frozen(order),
+        method=method,
+        stop=stop,
+        refined=refined,
+        forced=frozen(req.forced_ids),
+        model_names=req.names,
+        chosen=fit_quality(blocks, order),
+        before_refinement=greedy_quality,
+        all_candidates=fit_quality(blocks, np.arange(n)),
+        evenly_spaced=fit_quality(blocks, even),
+        evenly_spaced_ids=frozen(req.pids[even]),
+    )
+
+
+def _engine(req, method, max_cond, efi_fraction, lazy) -> tuple[np.ndarray, str]:
+    """The engine's order and why it stopped; SelectionError when a target is not met."""
+    blocks, n, forced_idx, limit, min_count = (
+        req.blocks,
+        req.n,
+        req.forced_idx,
+        req.limit,
+        req.min_count,
+    )
+    if method == "dopt":
+        order, stop = dopt_order(
+            blocks, limit, forced_idx, max_cond=max_cond, min_count=min_count, lazy=lazy
+        )
+    else:
+        full = (
+            efi_order(blocks, limit if max_cond is None else min_count, forced_idx, efi_fraction)
+            if method == "efi"
+            else qr_order(blocks, limit, forced_idx)
+        )
+        stop = "count" if max_cond is None else "exhausted"
+        order = full[:limit]
+        if max_cond is not None:
+            for m in range(max(min_count, forced_idx.size), min(limit, full.size) + 1):
+                if worst_cond(blocks, full[:m]) <= max_cond:
+                    order, stop = full[:m], "max_cond"
+                    break
+    if stop != "exhausted":
+        return order, stop
+    if max_cond is not None:
+        best = worst_cond(blocks, order) if order.size else np.inf
+        raise SelectionError(
+            f"max_cond: no selection of up to {limit} points reaches a worst condition "
+            f"number <= {max_cond:g} (method {method}; {order.size} points give "
+            f"{best:.3g}; all {n} candidates give {worst_cond(blocks, np.arange(n)):.3g})"
+        )
+    raise SelectionError(f"method {method}: only {order.size} of {limit} points could be chosen")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Request:
+    """The checked arguments of :func:`select_points`."""
+
+    blocks: list
+    pids: np.ndarray
+    names: tuple
+    forced_ids: np.ndarray
+    forced_idx: np.ndarray
+    min_count: int
+    limit: int
+    coordinate: np.ndarray | None
+
+    @property
+    def n(self) -> int:
+        return self.blocks[0].shape[0]
+
+
+def _request(
+    blocks,
+    point_ids,
+    method,
+    count,
+    max_cond,
+    max_count,
+    forced,
+    model_names,
+    efi_fraction,
+    refine,
+    xyz,
+    axis_direction,
+) -> _Request:
+    """Check every argument once; the engines trust what comes out."""
     blocks = check_blocks(blocks)
     n, c = blocks[0].shape[:2]
     ks = [b.shape[2] for b in blocks]
@@ -220,62 +331,9 @@ def select_points(
         if not (min_count <= limit <= n):
             raise SelectionError(f"max_count: expected {min_count}..{n}, found {max_count}")
 
-    if method == "dopt":
-        order, stop = dopt_order(
-            blocks, limit, forced_idx, max_cond=max_cond, min_count=min_count, lazy=lazy
-        )
-    else:
-        full = (
-            efi_order(blocks, limit if max_cond is None else min_count, forced_idx, efi_fraction)
-            if method == "efi"
-            else qr_order(blocks, limit, forced_idx)
-        )
-        stop = "count" if max_cond is None else "exhausted"
-        order = full[:limit]
-        if max_cond is not None:
-            for m in range(max(min_count, forced_idx.size), min(limit, full.size) + 1):
-                if worst_cond(blocks, full[:m]) <= max_cond:
-                    order, stop = full[:m], "max_cond"
-                    break
-    if stop == "exhausted":
-        if max_cond is not None:
-            best = worst_cond(blocks, order) if order.size else np.inf
-            raise SelectionError(
-                f"max_cond: no selection of up to {limit} points reaches a worst condition "
-                f"number <= {max_cond:g} (method {method}; {order.size} points give "
-                f"{best:.3g}; all {n} candidates give {worst_cond(blocks, np.arange(n)):.3g})"
-            )
-        raise SelectionError(
-            f"method {method}: only {order.size} of {limit} points could be chosen"
-        )
-
-    greedy_quality = fit_quality(blocks, order)
-    refined = False
     if refine not in (True, False, "auto"):
         raise SelectionError(f"refine: expected True, False or 'auto', found {refine!r}")
-    if refine is not False and order.size > forced_idx.size:
-        pool_size = min(n, int(refine_pool))
-        if refine is True or exchange_cost(blocks, order.size, pool_size) <= 1e9:
-            pool = exchange_pool(blocks, pool_size)
-            order = exchange(blocks, order, forced_idx.size, pool)
-            refined = True
-
-    m = order.size
     coord = None if xyz is None else axial_coordinate(xyz, axis_direction)
     if coord is not None and coord.size != n:
         raise SelectionError(f"xyz: expected {n} rows (candidates), found {coord.size}")
-    even = evenly_spaced(n, m, coord)
-    return SelectionResult(
-        point_ids=frozen(pids[order]),
-        index=frozen(order),
-        method=method,
-        stop=stop,
-        refined=refined,
-        forced=frozen(forced_ids),
-        model_names=names,
-        chosen=fit_quality(blocks, order),
-        before_refinement=greedy_quality,
-        all_candidates=fit_quality(blocks, np.arange(n)),
-        evenly_spaced=fit_quality(blocks, even),
-        evenly_spaced_ids=frozen(pids[even]),
-    )
+    return _Request(blocks, pids, names, forced_ids, forced_idx, min_count, limit, coord)
