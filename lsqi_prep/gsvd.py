@@ -322,8 +322,10 @@ def _check_arguments(A, w) -> tuple[np.ndarray, np.ndarray]:
     A = np.asarray(A, dtype=np.float64)
     w = np.asarray(w, dtype=np.float64)
     if not np.all(np.isfinite(A)):
-        bad = np.argwhere(~np.isfinite(A))[0]
-        raise NumericalError(f"A: expected finite values, found {A[tuple(bad)]} at {tuple(bad)}")
+        i, j = (int(v) for v in np.argwhere(~np.isfinite(A))[0])
+        raise NumericalError(
+            f"A: expected finite values, found {A[i, j]} at row {i}, column {j}"
+        )
     if not np.all(np.isfinite(w)):
         bad = int(np.flatnonzero(~np.isfinite(w))[0])
         raise NumericalError(f"w: expected finite values, found {w[bad]} at index {bad}")

@@ -151,9 +151,19 @@ def read_id_file(path: str | Path) -> tuple[int, ...]:
 
 
 def write_id_file(target, point_ids: Sequence[int], header: Sequence[str] = ()) -> None:
-    """Write ids one per line after ``#`` comment lines, atomically (the id file format)."""
+    """Write ids one per line after ``#`` comment lines, atomically (the id file format).
+
+    ``target`` is a path or an open text stream (e.g. ``sys.stdout``).
+    """
+    if hasattr(target, "write"):
+        _write_ids(target, point_ids, header)
+        return
     with atomic_text(target) as f:
-        for h in header:
-            f.write(f"# {h}\n")
-        for pid in point_ids:
-            f.write(f"{int(pid)}\n")
+        _write_ids(f, point_ids, header)
+
+
+def _write_ids(f, point_ids, header) -> None:
+    for h in header:
+        f.write(f"# {h}\n")
+    for pid in point_ids:
+        f.write(f"{int(pid)}\n")

@@ -170,11 +170,14 @@ class GridpointSpec:
         The listed points (explicit), or the candidate pool (auto; empty: every point).
     auto : AutoOptions
         The automatic selection's options (defaults with ``method: explicit``).
+    file : Path or None
+        The id file the points were read from (``gridpoints: {file: ...}``).
     """
 
     method: str = "explicit"
     points: IdSet = IdSet()
     auto: AutoOptions = AutoOptions()
+    file: Path | None = None
 
     def reader_filter(self) -> list[int] | None:
         """The points worth reading (a reader's ``points=``), or None for every point."""
@@ -208,6 +211,13 @@ class Manifest:
 
     def model(self, name: str) -> ModelSpec:
         return next(m for m in self.models if m.name == name)
+
+    def inputs(self) -> tuple[Path, ...]:
+        """Every file the manifest reads: itself, the models' files, the gridpoint id file."""
+        files = [self.path] + [p for m in self.models for p in m.paths()]
+        if self.gridpoints.file is not None:
+            files.append(self.gridpoints.file)
+        return tuple(dict.fromkeys(files))
 
     def build_parameters(self) -> dict:
         """Every parameter the build used, resolved (for the table's provenance)."""
@@ -455,6 +465,7 @@ def _gridpoints(value, ctx, base) -> GridpointSpec:
     if method not in ("explicit", "auto"):
         ctx.fail((*p, "method"), f"expected 'explicit' or 'auto', found {method!r}")
     ids = list(ctx.point_ids(value.get("ids", []), (*p, "ids")))
+    id_file = None
     ranges = []
     for i, r in enumerate(value.get("ranges", []) or []):
         rp = (*p, "ranges", i)
@@ -470,6 +481,7 @@ def _gridpoints(value, ctx, base) -> GridpointSpec:
         if not f.is_file():
             ctx.fail(fp, f"expected an existing file, found no file at {f}")
         ids.extend(read_id_file(f))
+        id_file = f
     points = IdSet(tuple(dict.fromkeys(ids)), tuple(ranges))
     options = [k for k in value if k not in ("ids", "ranges", "file", "method")]
     if method == "explicit":
@@ -477,8 +489,8 @@ def _gridpoints(value, ctx, base) -> GridpointSpec:
             ctx.fail((*p, options[0]), "only with method: auto")
         if not points:
             ctx.fail(p, "expected gridpoint ids (ids, ranges or file), found none")
-        return GridpointSpec("explicit", points)
-    return GridpointSpec("auto", points, _auto_options(value, ctx))
+        return GridpointSpec("explicit", points, file=id_file)
+    return GridpointSpec("auto", points, _auto_options(value, ctx), id_file)
 
 
 def _auto_options(value, ctx) -> AutoOptions:

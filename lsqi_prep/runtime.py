@@ -165,8 +165,15 @@ class Transition:
         if eta.shape != (k,) or eta_dot.shape != (k,):
             raise SelectionError(
                 f"state: expected eta and eta_dot of length {k} (modes of {self.source.name!r}), "
-                f"found {eta.shape} and {eta_dot.shape}"
+                f"found lengths {eta.size} and {eta_dot.size}"
             )
+        if not (np.isfinite(eta).all() and np.isfinite(eta_dot).all()):
+            for key, v in (("eta", eta), ("eta_dot", eta_dot)):
+                bad = np.flatnonzero(~np.isfinite(v))
+                if bad.size:
+                    raise SelectionError(
+                        f"state: {key}[{bad[0]}] is {v[bad[0]]}; expected finite numbers"
+                    )
         V0 = float(np.dot(self._omega_src2, eta * eta))
         T0 = float(np.dot(eta_dot, eta_dot))
         mu_d = mu_v = 0.0

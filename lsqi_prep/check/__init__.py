@@ -33,7 +33,7 @@ from ..errors import LsqiError, SelectionError
 from ..factors import factor_model
 from ..gridpoints.plan import choose_gridpoints
 from ..load import ModelFiles
-from ..manifest import load_manifest
+from ..manifest import Manifest, load_manifest
 from ..prepare import attach_companion, model_dofs
 from ..readers import pick_subcase, read_eigenvalues
 from ..readers.bdf import read_geometry
@@ -101,7 +101,7 @@ def run_checks(
     ----------
     files : sequence of path
         Mode-set files (any format the readers know) and table files, in any mix.
-    manifest : path, optional
+    manifest : path or Manifest, optional
         A build manifest: its models are checked as a model set (and their sources as files).
     config : path or CheckConfig, optional
         Thresholds (default ``schemas/check-config.yaml``).
@@ -121,7 +121,9 @@ def run_checks(
     if not files and manifest is None:
         raise SelectionError("expected at least one FILE or a manifest to check, found none")
     out = Collector(cfg.severity)
-    man = None if manifest is None else load_manifest(manifest)
+    man = (
+        manifest if manifest is None or isinstance(manifest, Manifest) else load_manifest(manifest)
+    )
     covered = set() if man is None else {Path(m.source).resolve() for m in man.models}
     for f in files:
         if Path(f).resolve() in covered:

@@ -1,4 +1,5 @@
-"""What every ``lsqi-prep`` command shares: exit codes and the mapping of errors to them.
+"""What every ``lsqi-prep`` command shares: exit codes, the mapping of errors to them, outputs
+that never overwrite inputs, and JSON that is always valid.
 
 Library errors become a one-line message on stderr, never a traceback (set
 ``LSQI_PREP_DEBUG=1`` to see one for an internal error).
@@ -7,15 +8,22 @@ Library errors become a one-line message on stderr, never a traceback (set
 from __future__ import annotations
 
 import functools
+import json
+import math
 import os
 import sys
+import warnings
+from collections.abc import Iterable
+from pathlib import Path
 
 import click
 
-from ..errors import LsqiError
+from ..errors import LsqiError, SelectionError
 
 #: 0 success, 1 findings (validate, check), 2 bad input or usage, 3 internal error.
 EXIT_OK, EXIT_FINDINGS, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+#: A command whose reader went away (``... | head``) ends as a Unix tool killed by SIGPIPE.
+EXIT_PIPE = 128 + 13
 
 
 def _fail(message: str, code: int) -> None:
@@ -23,18 +31,34 @@ def _fail(message: str, code: int) -> None:
     sys.exit(code)
 
 
+def _os_message(e: OSError) -> str:
+    """``path: what`` for an OSError, in words (``[Errno 28] ...`` becomes the strerror)."""
+    what = (e.strerror or str(e)).lower()
+    return f"{e.filename}: {what}" if e.filename else what
+
+
 def guarded(fn):
-    """Map library errors to exit 2 and anything unexpected to exit 3, without a traceback."""
+    """Map library errors to exit 2 and anything unexpected to exit 3, without a traceback.
+
+    numpy's RuntimeWarnings (overflow, invalid values in bad data) are not shown: what they
+    warn of is reported as a finding or an error in words, or is harmless.
+    """
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                return fn(*args, **kwargs)
         except (click.exceptions.Exit, click.ClickException, click.Abort, SystemExit):
             raise
+        except BrokenPipeError:
+            _quiet_pipe()
         except LsqiError as e:
             _fail(str(e), e.exit_code)
-        except (OSError, UnicodeDecodeError) as e:
+        except OSError as e:
+            _fail(_os_message(e), EXIT_INPUT)
+        except UnicodeDecodeError as e:
             _fail(str(e), EXIT_INPUT)
         except KeyboardInterrupt:
             _fail("interrupted", 130)
@@ -48,3 +72,69 @@ def guarded(fn):
             )
 
     return wrapper
+
+
+def _quiet_pipe() -> None:
+    """The reader of stdout is gone: leave without a message, as ``cat`` does."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    sys.exit(EXIT_PIPE)
+
+
+# --------------------------------------------------------------------------- outputs
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        sa, sb = a.stat(), b.stat()
+    except OSError:
+        return False
+    return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+
+
+def refuse_overwriting_inputs(output, inputs: Iterable, option: str) -> None:
+    """Refuse (exit 2) when ``output`` is one of the command's ``inputs``.
+
+    Compared after resolving symlinks and ``..``, and by device and inode, so a hard link or
+    a symlink to an input counts as the input.
+
+    Raises
+    ------
+    SelectionError
+        Naming the option, the output and the input it would destroy.
+    """
+    if output is None or str(output) == "-":
+        return
+    out = Path(output)
+    real = Path(os.path.realpath(out))
+    for p in inputs:
+        p = Path(p)
+        if real == Path(os.path.realpath(p)) or _same_file(out, p):
+            raise SelectionError(
+                f"{option} {output}: that is an input of this command ({p}); "
+                "choose another output file"
+            )
+
+
+def refuse_stdout(output, option: str, what: str) -> None:
+    """Refuse ``-`` (stdout) for a binary output."""
+    if str(output) == "-":
+        raise SelectionError(f"{option} -: {what} is a binary file; give a file name")
+
+
+# --------------------------------------------------------------------------- JSON
+def json_ready(value):
+    """``value`` with every non-finite float replaced by None (JSON has no NaN or Infinity)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    return value
+
+
+def dumps(doc, **kwargs) -> str:
+    """Strict JSON: unknown (non-finite) numbers as ``null``, never bare ``NaN``."""
+    return json.dumps(json_ready(doc), allow_nan=False, **kwargs)

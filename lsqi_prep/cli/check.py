@@ -8,7 +8,8 @@ import click
 
 from ..atomic import atomic_text
 from ..check import run_checks
-from ._common import guarded
+from ..manifest import load_manifest
+from ._common import guarded, refuse_overwriting_inputs
 
 
 @click.command()
@@ -30,7 +31,7 @@ from ._common import guarded
     "--junit",
     type=click.Path(dir_okay=False),
     default=None,
-    help="Also write JUnit XML (one test case per file and check) to this file.",
+    help="Also write JUnit XML (one test case per file and check) to this file (- for stdout).",
 )
 @click.option("--strict", is_flag=True, help="Warnings fail the check too.")
 @click.option("--quiet", "-q", is_flag=True, help="Leave info findings out of the text report.")
@@ -41,8 +42,13 @@ def check(files, manifest, config, as_json, junit, strict, quiet):
     Exit status: 0 no errors, 1 errors found (or warnings, with --strict), 2 bad usage or
     unreadable input.  Finding codes: schemas/check-codes.md.
     """
-    report = run_checks(files, manifest=manifest, config=config)
-    if junit is not None:
+    man = None if manifest is None else load_manifest(manifest)
+    inputs = list(files) + ([] if config is None else [config])
+    refuse_overwriting_inputs(junit, inputs + list(man.inputs() if man else ()), "--junit")
+    report = run_checks(files, manifest=man, config=config)
+    if junit == "-":
+        click.echo(report.junit(strict=strict))
+    elif junit is not None:
         with atomic_text(junit) as f:
             f.write(report.junit(strict=strict))
     if as_json:

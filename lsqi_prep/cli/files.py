@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
 import click
@@ -12,7 +11,7 @@ from ..atomic import atomic_text
 from ..readers import formats, read, read_all
 from ..readers.csv import write
 from ..readers.f06 import PointSetError, read_as_printed
-from ._common import guarded
+from ._common import dumps, guarded, refuse_overwriting_inputs
 
 #: ``--format``: the registered readers (detected from the extension or content by default).
 FORMAT = click.Choice(sorted(formats()))
@@ -28,6 +27,7 @@ FORMAT = click.Choice(sorted(formats()))
 @guarded
 def convert(input, output, subcase, fmt):
     """Write any readable mode set as lsqi-prep CSV, values as read (no normalization)."""
+    refuse_overwriting_inputs(output, [input], "-o")
     try:
         ms = read(input, format=fmt, subcase=subcase)
     except PointSetError as e:
@@ -43,6 +43,7 @@ def convert(input, output, subcase, fmt):
         )
     if output == "-":
         write(ms, sys.stdout)
+        sys.stdout.flush()
     else:
         with atomic_text(output) as f:
             write(ms, f)
@@ -110,4 +111,4 @@ def inspect_text(doc: dict) -> str:
 def inspect(input, as_json, fmt):
     """Summarize a mode-set file: modes, frequencies, generalized masses, points, subcases."""
     doc = inspect_doc(read_all(input, format=fmt))
-    click.echo(json.dumps(doc, indent=2) if as_json else inspect_text(doc))
+    click.echo(dumps(doc, indent=2) if as_json else inspect_text(doc))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
-import json
+import sys
 
 import click
 import numpy as np
@@ -24,7 +24,7 @@ from ..gridpoints.plot import plot_selection
 from ..ids import IdSet, parse_id_list, read_id_file, write_id_file
 from ..load import load_models
 from ..manifest import load_manifest
-from ._common import guarded
+from ._common import dumps, guarded, refuse_overwriting_inputs, refuse_stdout
 
 
 def _g(v) -> str:
@@ -162,7 +162,7 @@ class _Box(click.ParamType):
     "--output",
     type=click.Path(dir_okay=False),
     default=None,
-    help="Write the chosen ids as a file for 'gridpoints: {file: ...}'.",
+    help="Write the chosen ids as a file for 'gridpoints: {file: ...}' (- for stdout).",
 )
 @click.option(
     "--plot",
@@ -204,6 +204,10 @@ def pick(
             "--plot needs matplotlib, which is not installed (pip install 'lsqi-prep[plot]')"
         )
     man = load_manifest(manifest)
+    inputs = list(man.inputs()) + ([] if ids_file is None else [ids_file])
+    refuse_overwriting_inputs(output, inputs, "-o")
+    refuse_overwriting_inputs(plot, inputs, "--plot")
+    refuse_stdout(plot, "--plot", "the plot")
     spec = man.gridpoints
     opts = spec.auto.override(count=count, cond_below=cond_below, method=method)
     pool = spec.points
@@ -241,7 +245,7 @@ def pick(
     if output is not None:
         w = doc["worst_cond"]
         write_id_file(
-            output,
+            sys.stdout if output == "-" else output,
             p.result.point_ids,
             [
                 f"gridpoints chosen by lsqi-prep pick from {man.path.name} "
@@ -252,4 +256,5 @@ def pick(
                 "use as: gridpoints: {file: " + click.format_filename(output) + "}",
             ],
         )
-    click.echo(json.dumps(doc, indent=2) if as_json else _text(doc))
+    # With the ids on stdout (-o -), the report goes to stderr.
+    click.echo(dumps(doc, indent=2) if as_json else _text(doc), err=output == "-")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
 import click
@@ -10,7 +9,14 @@ import click
 from ..build import build_table
 from ..manifest import load_manifest
 from ..validate import validate_file
-from ._common import EXIT_FINDINGS, EXIT_OK, guarded
+from ._common import (
+    EXIT_FINDINGS,
+    EXIT_OK,
+    dumps,
+    guarded,
+    refuse_overwriting_inputs,
+    refuse_stdout,
+)
 
 
 def build_text(summary) -> str:
@@ -60,7 +66,9 @@ def build(manifest, output, progress):
     """Build the HDF5 lookup table from a YAML manifest."""
     if progress is None:
         progress = sys.stderr.isatty()
+    refuse_stdout(output, "-o", "the table")
     man = load_manifest(manifest)
+    refuse_overwriting_inputs(output, man.inputs(), "-o")
     summary = build_table(man, output, progress=progress_printer() if progress else None)
     click.echo(build_text(summary))
 
@@ -75,7 +83,7 @@ def validate(table, as_json):
     errors = [f for f in findings if f.severity == "error"]
     if as_json:
         doc = {"file": table, "valid": not errors, "findings": [f.as_dict() for f in findings]}
-        click.echo(json.dumps(doc, indent=2))
+        click.echo(dumps(doc, indent=2))
     else:
         for f in findings:
             click.echo(f"{table}: {f.severity}: {f.code}: {f.message}")

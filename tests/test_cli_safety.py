@@ -1,0 +1,140 @@
+"""The command line under hostile use: outputs that are inputs, pipes, non-finite states."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from lsqi_prep.cli import main
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_fems"
+
+
+def _run(*args, input=None):
+    return CliRunner().invoke(main, [str(a) for a in args], input=input)
+
+
+@pytest.fixture
+def sample(tmp_path):
+    """A copy of three sample models (f06 + bdf) with a manifest of relative paths."""
+    for name in ("t060", "t075", "t090"):
+        for ext in ("f06", "bdf"):
+            shutil.copy(SAMPLES / f"{name}.{ext}", tmp_path)
+    (tmp_path / "ids.txt").write_text("\n".join(str(i) for i in range(101, 156)) + "\n")
+    (tmp_path / "m.yaml").write_text(
+        "models:\n"
+        + "".join(
+            f"  - {{name: {n}, time: {t}, source: {n}.f06, geometry: {n}.bdf}}\n"
+            for n, t in (("t060", 60), ("t075", 75), ("t090", 90))
+        )
+        + "modes: {count: 6}\ngridpoints: {file: ids.txt}\n"
+    )
+    return tmp_path
+
+
+def _digests(folder: Path) -> dict:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("build", "{m}", "-o", "{d}/t060.f06"),
+        ("build", "{m}", "-o", "{m}"),
+        ("build", "{m}", "-o", "{d}/ids.txt"),
+        ("build", "{m}", "-o", "{d}/sub/../t075.bdf"),
+        ("build", "{m}", "-o", "{d}/link.h5"),
+        ("build", "{m}", "-o", "{d}/hard.h5"),
+        ("pick", "{m}", "-o", "{m}", "--random-sets", "5"),
+        ("pick", "{m}", "--plot", "{d}/t090.f06", "--random-sets", "5"),
+        ("check", "{d}/t060.f06", "--junit", "{d}/t060.f06"),
+        ("check", "--manifest", "{m}", "--junit", "{d}/t090.bdf"),
+        ("convert", "{d}/t060.f06", "-o", "{d}/t060.f06"),
+    ],
+)
+def test_an_output_that_is_an_input_is_refused_and_nothing_changes(sample, args):
+    (sample / "sub").mkdir()
+    os.symlink(sample / "t060.f06", sample / "link.h5")
+    os.link(sample / "t075.f06", sample / "hard.h5")
+    before = _digests(sample)
+    res = _run(*(a.format(m=sample / "m.yaml", d=sample) for a in args))
+    assert res.exit_code == 2, res.output
+    assert "is an input of this command" in res.output
+    assert _digests(sample) == before
+
+
+def test_build_to_stdout_is_refused(sample):
+    res = _run("build", sample / "m.yaml", "-o", "-")
+    assert res.exit_code == 2 and "binary file" in res.output
+    assert not (Path.cwd() / "-").exists()
+
+
+def test_a_closed_pipe_ends_quietly(sample):
+    cmd = [sys.executable, "-m", "lsqi_prep.cli", "convert", str(sample / "t060.f06"), "-o", "-"]
+    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as p:
+        p.stdout.readline()
+        p.stdout.close()  # as `| head -1` does
+        err = p.stderr.read().decode()
+        code = p.wait(timeout=60)
+    assert err == "" and code == 141
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory):
+    out = tmp_path_factory.mktemp("t") / "sample.h5"
+    res = _run("build", SAMPLES / "manifest.yaml", "-o", out)
+    assert res.exit_code == 0, res.output
+    return out
+
+
+@pytest.mark.parametrize(
+    "value, match",
+    [
+        ("NaN", "expected finite numbers, found NaN"),
+        ("Infinity", "expected finite numbers, found Infinity"),
+        ("-Infinity", "expected finite numbers, found -Infinity"),
+        ("1e400", r'"eta"\[3\]: expected a finite number, found inf'),
+        ("true", r'"eta"\[3\]: expected a number, found true'),
+        ('"1"', r'"eta"\[3\]: expected a number, found "1"'),
+        ("null", r'"eta"\[3\]: expected a number, found null'),
+    ],
+)
+def test_states_must_be_finite_numbers(table, value, match):
+    eta = ["0"] * 10
+    eta[3] = value
+    state = f'{{"eta": [{", ".join(eta)}], "eta_dot": [{", ".join(["0"] * 10)}]}}'
+    res = _run("transition", table, "--from", "t060", "--to", "t075", input=state)
+    assert res.exit_code == 2
+    assert res.output.count("\n") == 1 and "Traceback" not in res.output
+    assert re.search(match, res.output), res.output
+
+
+def test_transition_output_is_strict_json_for_a_zero_state(table):
+    state = json.dumps({"eta": [0.0] * 10, "eta_dot": [0.0] * 10})
+    res = _run("transition", table, "--from", "t060", "--to", "t075", input=state)
+    assert res.exit_code == 0, res.output
+    json.loads(res.output, parse_constant=lambda c: pytest.fail(f"bare {c} in JSON"))
+
+
+def test_inspect_json_says_null_for_an_unknown_mass(tmp_path):
+    src = (SAMPLES / "t060.csv").read_text().splitlines()
+    head = [i for i, line in enumerate(src) if line.startswith("subcase,")][0]
+    rows = [line.split(",") for line in src[head + 1 :] if line]
+    for r in rows:
+        if r[1] == "3":
+            r[3] = "nan"
+    f = tmp_path / "nan.csv"
+    f.write_text("\n".join(src[: head + 1] + [",".join(r) for r in rows]) + "\n")
+    res = _run("inspect", f, "--json")
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.output, parse_constant=lambda c: pytest.fail(f"bare {c} in JSON"))
+    masses = {r["mode"]: r["generalized_mass"] for r in doc["subcases"][0]["mode_table"]}
+    assert masses[3] is None and masses[4] == 1.0
