@@ -128,6 +128,55 @@ def bench_build() -> list[str]:
     return out
 
 
+def bench_stream(n_states: int = 20_000) -> list[str]:
+    """``lsqi-prep transition TABLE --stream`` as a whole process (start-up included) on
+    ``n_states`` JSON lines alternating across the sample set's planned transitions."""
+    import json
+    import subprocess
+
+    from lsqi_prep.build import build_table
+    from lsqi_prep.manifest import load_manifest
+    from lsqi_prep.runtime import load
+
+    rng = np.random.default_rng(7)
+    with tempfile.TemporaryDirectory() as tmp:
+        table = Path(tmp) / "sample.h5"
+        build_table(load_manifest(ROOT / "sample_fems" / "manifest.yaml"), table)
+        tab = load(table)
+        lines = []
+        for i in range(n_states):
+            a, b, _ = tab.transitions[i % len(tab.transitions)]
+            k = tab.model(a).n_modes
+            lines.append(
+                json.dumps(
+                    {
+                        "from": a,
+                        "to": b,
+                        "eta": (rng.standard_normal(k) * 1e-3).tolist(),
+                        "eta_dot": (rng.standard_normal(k) * 1e-2).tolist(),
+                    }
+                )
+            )
+        data = ("\n".join(lines) + "\n").encode()
+        exe = Path(sys.executable).parent / "lsqi-prep"
+        runs = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            out = subprocess.run(
+                [str(exe), "transition", str(table), "--stream"],
+                input=data,
+                capture_output=True,
+                check=True,
+            )
+            runs.append(time.perf_counter() - t0)
+        assert out.stdout.count(b"\n") == n_states
+    t = statistics.median(runs)
+    return [
+        f"transition --stream, {n_states} states over {len(tab.transitions)} transitions, whole "
+        f"process: median {t:.2f} s, {n_states / t:,.0f} states/s (3 runs)"
+    ]
+
+
 def _load_bench(name: str):
     path = HERE / f"{name}.py"
     if not path.exists():
@@ -168,7 +217,7 @@ def main() -> int:
         f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}, load average "
         + " ".join(f"{x:.2f}" for x in os.getloadavg())
     )
-    for line in bench_gsvd(rng) + bench_apply(rng) + bench_build():
+    for line in bench_gsvd(rng) + bench_apply(rng) + bench_build() + bench_stream():
         print(line)
     size = 20 if QUICK else 200
     with tempfile.TemporaryDirectory() as tmp:

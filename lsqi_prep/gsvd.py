@@ -323,9 +323,7 @@ def _check_arguments(A, w) -> tuple[np.ndarray, np.ndarray]:
     w = np.asarray(w, dtype=np.float64)
     if not np.all(np.isfinite(A)):
         i, j = (int(v) for v in np.argwhere(~np.isfinite(A))[0])
-        raise NumericalError(
-            f"A: expected finite values, found {A[i, j]} at row {i}, column {j}"
-        )
+        raise NumericalError(f"A: expected finite values, found {A[i, j]} at row {i}, column {j}")
     if not np.all(np.isfinite(w)):
         bad = int(np.flatnonzero(~np.isfinite(w))[0])
         raise NumericalError(f"w: expected finite values, found {w[bad]} at index {bad}")

@@ -29,8 +29,7 @@ import numbers
 
 import numpy as np
 
-from .errors import NumericalError
-from .gsvd import FactorArgumentError
+from .errors import FactorArgumentError, NumericalError
 
 __all__ = [
     "CASES",
@@ -66,21 +65,18 @@ class SecularProblem:
     transition.  The object is not modified by :meth:`solve` and can be shared.
     """
 
-    __slots__ = ("k", "n_elastic", "_terms", "_gamma", "_c", "_c2", "_s2", "_rigid_y")
+    __slots__ = ("k", "n_elastic", "_terms", "_c", "_c2", "_s2", "_rigid_y")
 
     def __init__(self, c, s):
         c = np.array(c, dtype=np.float64)
         s = np.array(s, dtype=np.float64)
         self.k = int(c.size)
         cl, sl = c.tolist(), s.tolist()
-        # Per elastic column: (c^2, s^2, s c, index); gamma = c / s for the upper bound.
+        # Per elastic column: (c^2, s^2, s c, gamma = c / s, index).
         self._terms = tuple(
-            (ci * ci, si * si, si * ci, i)
+            (ci * ci, si * si, si * ci, ci / si, i)
             for i, (ci, si) in enumerate(zip(cl, sl, strict=True))
             if si > 0.0
-        )
-        self._gamma = tuple(
-            (ci / si, i) for i, (ci, si) in enumerate(zip(cl, sl, strict=True)) if si > 0.0
         )
         self.n_elastic = len(self._terms)
         self._c = c
@@ -120,21 +116,27 @@ class SecularProblem:
         if not alpha > 0.0:
             return self._rigid_y * beta, (math.inf if self.n_elastic else 0.0), 0, 0
         b = beta.tolist()
-        terms = [(c2, s2, sc * b[i]) for c2, s2, sc, i in self._terms]
-        # phi(0) and dphi = -phi'(0) / 2.
+        terms = []
+        # phi(0), dphi = -phi'(0) / 2, and ||gamma o beta||^2 for the bracket.
         phi = 0.0
         dphi = 0.0
-        for c2, s2, p in terms:
+        gb = 0.0
+        for c2, s2, sc, gam, i in self._terms:
+            bi = b[i]
+            p = sc * bi
+            terms.append((c2, s2, p))
             q = p / c2
             qq = q * q
             phi += qq
             dphi += qq * s2 / c2
+            g = gam * bi
+            gb += g * g
         a2 = alpha * alpha
         if phi <= a2:
             return self._c * beta / self._c2, 0.0, 0, 1
 
         # phi(mu) <= ||gamma o beta||^2 / mu^2, so the root lies below this.
-        hi = math.sqrt(sum((g * b[i]) ** 2 for g, i in self._gamma)) / alpha
+        hi = math.sqrt(gb) / alpha
         lo = 0.0
         mu = 0.0
         it = 0

@@ -15,8 +15,9 @@ Example
 
 from __future__ import annotations
 
-import dataclasses
+import math
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -53,8 +54,7 @@ def rows_of(model: Model, dofs: np.ndarray) -> np.ndarray:
     return np.asarray(rows, dtype=np.int64)
 
 
-@dataclasses.dataclass(frozen=True)
-class Diagnostics:
+class Diagnostics(NamedTuple):
     """What a transition did, for logs and for checking.
 
     Energies follow MATH.md section 1: ``V = eta^T diag(omega^2) eta``, ``T = eta_dot^T eta_dot``.
@@ -87,11 +87,10 @@ class Diagnostics:
         return self.velocity_case == "active"
 
     def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        return self._asdict()
 
 
-@dataclasses.dataclass(frozen=True)
-class TransitionResult:
+class TransitionResult(NamedTuple):
     """The new state: ``eta``, ``eta_dot`` (k_target,), and :class:`Diagnostics`."""
 
     eta: np.ndarray
@@ -146,6 +145,10 @@ class Transition:
         self.P = v["X"] @ (self.W_velocity / v["c"][:, None])
         self._omega_src2 = source.omega**2
         self._omega_dst = target.omega
+        self._A = target.shapes
+        self._rho = self.energy_retention
+        # beta of both problems from one product: rows :k displacement, k: velocity.
+        self._W = np.vstack([self.W_displacement, self.W_velocity])
 
     def apply(self, eta, eta_dot) -> TransitionResult:
         """Carry a state across the switch.
@@ -153,53 +156,68 @@ class Transition:
         Parameters
         ----------
         eta, eta_dot : (k_source,) array_like
-            Generalized coordinates and rates in the source basis.
+            Generalized coordinates and rates in the source basis (finite numbers).
 
         Returns
         -------
         TransitionResult
+
+        Raises
+        ------
+        SelectionError
+            A state of the wrong length or with non-finite values (naming the entry).
         """
-        eta = np.asarray(eta, dtype=np.float64)
-        eta_dot = np.asarray(eta_dot, dtype=np.float64)
+        # Both problems side by side as the columns of (k, 2) arrays: each product below is
+        # one numpy call for the displacement and the velocity fit together.
         k = self.S.shape[1]
-        if eta.shape != (k,) or eta_dot.shape != (k,):
+        E = np.empty((k, 2))
+        try:
+            E[:, 0] = eta
+            E[:, 1] = eta_dot
+        except ValueError:
             raise SelectionError(
                 f"state: expected eta and eta_dot of length {k} (modes of {self.source.name!r}), "
-                f"found lengths {eta.size} and {eta_dot.size}"
+                f"found lengths {np.size(eta)} and {np.size(eta_dot)}"
+            ) from None
+        if not np.isfinite(E).all():
+            bad = np.argwhere(~np.isfinite(E))[0]
+            key = ("eta", "eta_dot")[bad[1]]
+            raise SelectionError(
+                f"state: {key}[{bad[0]}] is {E[bad[0], bad[1]]}; expected finite numbers"
             )
-        if not (np.isfinite(eta).all() and np.isfinite(eta_dot).all()):
-            for key, v in (("eta", eta), ("eta_dot", eta_dot)):
-                bad = np.flatnonzero(~np.isfinite(v))
-                if bad.size:
-                    raise SelectionError(
-                        f"state: {key}[{bad[0]}] is {v[bad[0]]}; expected finite numbers"
-                    )
-        V0 = float(np.dot(self._omega_src2, eta * eta))
-        T0 = float(np.dot(eta_dot, eta_dot))
+        E2 = E * E
+        V0 = float(self._omega_src2 @ E2[:, 0])
+        T0 = float(E2[:, 1].sum())
         mu_d = mu_v = 0.0
         it_d = it_v = 0
         case_d = case_v = self.method
         if self.method == "lsqi":
-            y, mu_d, it_d, cd = self._disp.solve(
-                self.W_displacement @ eta, np.sqrt(self.energy_retention[0] * V0)
-            )
+            B = self._W @ E
+            kt = self._disp.k
+            y, mu_d, it_d, cd = self._disp.solve(B[:kt, 0], math.sqrt(self._rho[0] * V0))
+            yd, mu_v, it_v, cv = self._vel.solve(B[kt:, 1], math.sqrt(self._rho[1] * T0))
             x = self._Xd @ y
-            yd, mu_v, it_v, cv = self._vel.solve(
-                self.W_velocity @ eta_dot, np.sqrt(self.energy_retention[1] * T0)
-            )
             xd = self._Xv @ yd
             case_d, case_v = CASES[cd], CASES[cv]
         elif self.method == "pinv":
-            x, xd = self.P @ eta, self.P @ eta_dot
+            Xp = self.P @ E
+            x, xd = Xp[:, 0], Xp[:, 1]
         elif self.method == "direct":
-            x, xd = eta.copy(), eta_dot.copy()
+            x, xd = E[:, 0].copy(), E[:, 1].copy()
         else:
             x = np.zeros(self.target.n_modes)
             xd = np.zeros(self.target.n_modes)
-        A = self.target.shapes
-        b, bd = self.S @ eta, self.S @ eta_dot
-        V1 = float(np.dot(self._omega_dst * x, self._omega_dst * x))
-        T1 = float(np.dot(xd, xd))
+        # Fit residuals ||A x - b|| / ||b|| of both problems, b = S eta.
+        Xn = np.empty((x.size, 2))
+        Xn[:, 0] = x
+        Xn[:, 1] = xd
+        SB = self.S @ E
+        R = self._A @ Xn - SB
+        nr = np.sqrt(np.einsum("ij,ij->j", R, R)).tolist()
+        nb = np.sqrt(np.einsum("ij,ij->j", SB, SB)).tolist()
+        wx = self._omega_dst * x
+        V1 = float(wx @ wx)
+        T1 = float(xd @ xd)
         diag = Diagnostics(
             method=self.method,
             potential_before=V0,
@@ -208,8 +226,8 @@ class Transition:
             kinetic_after=T1,
             potential_ratio=_ratio(V1, V0),
             kinetic_ratio=_ratio(T1, T0),
-            displacement_residual=_relres(A @ x - b, b),
-            velocity_residual=_relres(A @ xd - bd, bd),
+            displacement_residual=nr[0] / nb[0] if nb[0] > 0 else nr[0],
+            velocity_residual=nr[1] / nb[1] if nb[1] > 0 else nr[1],
             displacement_multiplier=float(mu_d),
             velocity_multiplier=float(mu_v),
             displacement_iterations=int(it_d),
@@ -218,12 +236,6 @@ class Transition:
             velocity_case=case_v,
         )
         return TransitionResult(x, xd, diag)
-
-
-def _relres(r: np.ndarray, b: np.ndarray) -> float:
-    nb = float(np.linalg.norm(b))
-    nr = float(np.linalg.norm(r))
-    return nr / nb if nb > 0 else nr
 
 
 class Table:

@@ -138,3 +138,35 @@ def test_inspect_json_says_null_for_an_unknown_mass(tmp_path):
     doc = json.loads(res.output, parse_constant=lambda c: pytest.fail(f"bare {c} in JSON"))
     masses = {r["mode"]: r["generalized_mass"] for r in doc["subcases"][0]["mode_table"]}
     assert masses[3] is None and masses[4] == 1.0
+
+
+def test_stream_carries_each_line_and_reports_bad_lines_in_place(table):
+    from lsqi_prep.runtime import load
+
+    zeros = [0.0] * 10
+    good = {"from": "t060", "to": "t075", "eta": [0.01] + zeros[1:], "eta_dot": zeros}
+    lines = [
+        json.dumps(good),
+        "",
+        '{"eta": [NaN]}',
+        json.dumps({**good, "to": "nope"}),
+        json.dumps({**good, "method": "pinv", "energy_retention": [0.5, 0.25]}),
+        json.dumps({**good, "colour": "red"}),
+        json.dumps({"eta": good["eta"], "eta_dot": zeros}),  # --from/--to defaults
+    ]
+    res = _run(
+        "transition", table, "--stream", "--from", "t120", "--to", "t125", input="\n".join(lines)
+    )
+    assert res.exit_code == 2
+    out = [json.loads(line) for line in res.output.splitlines()]
+    assert [o["line"] for o in out] == [1, 3, 4, 5, 6, 7]
+    assert "line 3: expected finite numbers, found NaN" in out[1]["error"]
+    assert "no model 'nope'" in out[2]["error"]
+    assert "unknown key(s) ['colour']" in out[4]["error"]
+    tab = load(table)
+    want = tab.transition("t060", "t075").apply(good["eta"], zeros)
+    assert out[0]["eta"] == want.eta.tolist()
+    assert out[0]["diagnostics"]["potential_ratio"] == want.diagnostics.potential_ratio
+    assert out[3]["method"] == "pinv" and out[3]["energy_retention"] == [0.5, 0.25]
+    assert out[5]["from"] == "t120" and out[5]["to"] == "t125"
+    assert out[5]["energy_retention"] == list(tab.planned_retention("t120", "t125"))

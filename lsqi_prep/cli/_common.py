@@ -137,4 +137,7 @@ def json_ready(value):
 
 def dumps(doc, **kwargs) -> str:
     """Strict JSON: unknown (non-finite) numbers as ``null``, never bare ``NaN``."""
-    return json.dumps(json_ready(doc), allow_nan=False, **kwargs)
+    try:
+        return json.dumps(doc, allow_nan=False, **kwargs)
+    except ValueError:  # a NaN or an infinity somewhere: the rare, slower path
+        return json.dumps(json_ready(doc), allow_nan=False, **kwargs)
