@@ -10,14 +10,17 @@ check that every planned transition can be formed, and write the table atomicall
 from __future__ import annotations
 
 import dataclasses
+import datetime
+import os
 import time as _time
 
 from . import __version__
-from .errors import SelectionError
+from .errors import LsqiError, SelectionError
 from .factors import FactoredModel, factor_model
 from .gridpoints.plan import choose_gridpoints
+from .ids import IdSet
 from .load import Progress, load_models
-from .manifest import Manifest
+from .manifest import GridpointSpec, Manifest
 from .prepare import PreparedModel, model_dofs
 from .runtime import rows_of
 from .table import TableContent, TableTransition, write_table
@@ -35,6 +38,8 @@ class BuildSummary:
     transitions : list of (from, to, rho_V, rho_T)
     seconds : float
     warnings : list of str
+    read_seconds : float
+        Of ``seconds``, the time spent reading and preparing the models.
     """
 
     output: str
@@ -42,12 +47,33 @@ class BuildSummary:
     transitions: list
     seconds: float
     warnings: list
+    read_seconds: float = 0.0
+
+
+def source_date_utc(environ=os.environ) -> str | None:
+    """The table time that ``SOURCE_DATE_EPOCH`` (seconds since 1970, UTC) fixes, or None.
+
+    A build with it set writes the same bytes whatever the clock says.
+    """
+    value = environ.get("SOURCE_DATE_EPOCH")
+    if not value:
+        return None
+    if not value.isdigit():
+        raise LsqiError(f"SOURCE_DATE_EPOCH: expected seconds since 1970, found {value!r}")
+    stamp = datetime.datetime.fromtimestamp(int(value), datetime.UTC)
+    return stamp.strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def factor_models(
-    man: Manifest, prepared: list[PreparedModel], progress: Progress | None = None
+    man: Manifest,
+    prepared: list[PreparedModel],
+    progress: Progress | None = None,
+    gridpoints: tuple[list[int], dict] | None = None,
 ) -> list[FactoredModel]:
     """Choose the gridpoints and factor every prepared model at its DOFs.
+
+    ``gridpoints``, when given, is a choice made already ``(point_ids, notes)`` (e.g. jointly
+    over the dispersions of a set, :mod:`lsqi_prep.dispersions`) instead of the manifest's.
 
     Raises
     ------
@@ -57,7 +83,7 @@ def factor_models(
     NumericalError
         Rank-deficient shapes at the gridpoints.
     """
-    chosen, notes = choose_gridpoints(man, prepared)
+    chosen, notes = choose_gridpoints(man, prepared) if gridpoints is None else gridpoints
     out = []
     for i, pm in enumerate(prepared):
         if progress:
@@ -82,18 +108,42 @@ def _check_transitions(man: Manifest, models: list[FactoredModel]) -> None:
             raise SelectionError(f"transition {t.from_} -> {t.to}: {e}") from None
 
 
-def build_table(man: Manifest, output, progress: Progress | None = None) -> BuildSummary:
-    """Build and atomically write the table for ``man``; returns a summary."""
+def build_table(
+    man: Manifest,
+    output,
+    progress: Progress | None = None,
+    *,
+    gridpoints: tuple[list[int], dict] | None = None,
+    created_utc: str | None = None,
+) -> BuildSummary:
+    """Build and atomically write the table for ``man``; returns a summary.
+
+    Parameters
+    ----------
+    man : Manifest
+    output : path
+    progress : callable, optional
+    gridpoints : (list of int, dict), optional
+        Gridpoints chosen already, with their notes (see :func:`factor_models`); the models
+        are then read for those points only.
+    created_utc : str, optional
+        The table's time (default: from ``SOURCE_DATE_EPOCH``, else the current time).
+    """
     t0 = _time.perf_counter()
     n = len(man.models)
+    created_utc = source_date_utc() if created_utc is None else created_utc
 
     def step(offset):
         if progress is None:
             return None
         return lambda i, _, what: progress(offset + i, 2 * n, what)
 
-    prepared = load_models(man, progress=step(0))
-    models = factor_models(man, prepared, step(n))
+    reading = None
+    if gridpoints is not None:
+        reading = GridpointSpec("explicit", IdSet(tuple(dict.fromkeys(gridpoints[0]))))
+    prepared = load_models(man, reading, progress=step(0))
+    read_seconds = _time.perf_counter() - t0
+    models = factor_models(man, prepared, step(n), gridpoints)
     content = TableContent(
         models=[m.record for m in models],
         transitions=[
@@ -103,6 +153,7 @@ def build_table(man: Manifest, output, progress: Progress | None = None) -> Buil
         build_parameters=man.build_parameters(),
         manifest_text=man.text,
         tool_version=__version__,
+        created_utc=created_utc,
     )
     write_table(output, content)
     warnings = [
@@ -119,6 +170,7 @@ def build_table(man: Manifest, output, progress: Progress | None = None) -> Buil
             "cond_A": float(m.displacement.checks.cond_a),
             "f_first": float(m.record.frequencies_hz[0]),
             "f_last": float(m.record.frequencies_hz[-1]),
+            "source_sha256": m.record.provenance["source_sha256"],
         }
         for m in models
     ]
@@ -128,4 +180,5 @@ def build_table(man: Manifest, output, progress: Progress | None = None) -> Buil
         [(t.from_, t.to, t.energy_retention_v, t.energy_retention_t) for t in man.transitions],
         _time.perf_counter() - t0,
         warnings,
+        read_seconds,
     )

@@ -334,6 +334,14 @@ class Geometry:
         set_(self, "files", tuple(str(f) for f in self.files))
         set_(self, "unresolved_frames", types.MappingProxyType(dict(self.unresolved_frames)))
 
+    def __reduce__(self):
+        # Read-only mappings do not pickle: rebuild from plain dicts, so a prepared model
+        # goes to and from a worker process as it is.
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        values["frames"] = dict(self.frames)
+        values["unresolved_frames"] = dict(self.unresolved_frames)
+        return type(self), tuple(values.values())
+
     @property
     def n_points(self) -> int:
         return self.point_ids.size

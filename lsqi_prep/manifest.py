@@ -33,6 +33,18 @@ Layout (format ``lsqi-prep-manifest/1``; paths are relative to the manifest)::
     #   energy_retention: 1.0     # default for every transition: a number or
     #                             #   {potential: .., kinetic: ..}
     #   overrides: [{from: t120, to: u125, energy_retention: 0.3}]
+    dispersions:                  # optional: a dispersed (Monte Carlo) set, one table per id
+      range: [1, 200]             # inclusive; or ids: [1, 2, 5], or file: ids.txt (one a line)
+      nominal: 0                  # optional; default the first id (built too)
+      gridpoints: joint           # one set for all (default), or "each" (per dispersion)
+      sample: 20                  # joint selection over the nominal and 20 dispersions
+                                  #   spread over the list (default: all of them)
+      table: "d{dispersion:03d}.h5"   # file name of each table (default "{dispersion}.h5")
+
+With ``dispersions``, the ``source``, ``eigenvalues`` and ``geometry`` paths may hold
+``{dispersion}`` with a Python format spec (``d{dispersion:03d}/t060.f06``); a dispersion id
+is an integer or a name of letters, digits, ``_``, ``-`` and ``.``.  Each dispersion is the
+manifest with its id put in (:meth:`Manifest.for_dispersion`); the files are checked then.
 
 Unknown or duplicate keys are errors naming the file and line.
 """
@@ -43,6 +55,7 @@ import dataclasses
 import hashlib
 import io
 import math
+import re
 from pathlib import Path
 
 from .errors import ManifestError, SelectionError
@@ -73,10 +86,13 @@ _TOP_KEYS = (
     "length_scale",
     "transitions",
     "description",
+    "dispersions",
 )
 _MODE_KEYS = ("count", "ids", "band_hz", "rigid_threshold", "keep_rigid")
 _GRID_KEYS = ("ids", "ranges", "file", "method", "count", "cond_below", "selection", "candidates")
 _SELECTION_KEYS = ("method", "refine", "max_count")
+_DISPERSION_KEYS = ("ids", "range", "file", "nominal", "gridpoints", "sample", "table")
+_DISPERSION_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 _CANDIDATE_KEYS = ("radius", "axis_point", "axis_direction", "box", "load_path", "exclude", "force")
 
 
@@ -198,6 +214,46 @@ class TransitionSpec:
 
 
 @dataclasses.dataclass(frozen=True)
+class DispersionSpec:
+    """``dispersions:``: the ids of a dispersed set and how it is built.
+
+    Attributes
+    ----------
+    ids : tuple of int or str
+        Every dispersion built, the nominal first, then in the order given.
+    nominal : int or str
+    gridpoints : str
+        ``"joint"`` (one set chosen over the nominal and the sample) or ``"each"``.
+    sample : int or None
+        Dispersions besides the nominal that take part in a joint selection (None: all).
+    table : str
+        File name template of each table, relative to the output folder.
+    line : int or None
+    """
+
+    ids: tuple
+    nominal: int | str
+    gridpoints: str = "joint"
+    sample: int | None = None
+    table: str = "{dispersion}.h5"
+    line: int | None = None
+
+    def table_name(self, dispersion) -> str:
+        return self.table.format(dispersion=dispersion)
+
+    def selection_sample(self) -> tuple:
+        """The ids a joint selection is made over: the nominal, then ``sample`` others spread
+        evenly over the list (all of them when ``sample`` is None)."""
+        rest = self.ids[1:]
+        if self.sample is not None and self.sample < len(rest):
+            pick = [
+                round(i * (len(rest) - 1) / max(self.sample - 1, 1)) for i in range(self.sample)
+            ]
+            rest = tuple(rest[i] for i in dict.fromkeys(pick))
+        return (self.nominal, *rest)
+
+
+@dataclasses.dataclass(frozen=True)
 class Manifest:
     path: Path
     text: str
@@ -208,6 +264,10 @@ class Manifest:
     components: tuple[int, ...]
     length_scale: float | None
     transitions: tuple[TransitionSpec, ...]
+    #: A dispersed set's ids (None for a manifest of one table).
+    dispersions: DispersionSpec | None = None
+    #: The dispersion this manifest was expanded for (see :meth:`for_dispersion`).
+    dispersion: int | str | None = None
 
     def model(self, name: str) -> ModelSpec:
         return next(m for m in self.models if m.name == name)
@@ -218,6 +278,24 @@ class Manifest:
         if self.gridpoints.file is not None:
             files.append(self.gridpoints.file)
         return tuple(dict.fromkeys(files))
+
+    def for_dispersion(self, dispersion) -> Manifest:
+        """The manifest of one dispersion: ``{dispersion}`` filled in, every file checked.
+
+        Raises
+        ------
+        ManifestError
+            An id not in the set, or a file of the dispersion missing (naming the line).
+        """
+        if self.dispersions is None:
+            raise ManifestError("has no 'dispersions'", path=str(self.path))
+        if dispersion not in self.dispersions.ids:
+            raise ManifestError(
+                f"dispersions: {dispersion!r} is not one of the set's ids",
+                path=str(self.path),
+                line=self.dispersions.line,
+            )
+        return _parse(self.path, self.text, dispersion)
 
     def build_parameters(self) -> dict:
         """Every parameter the build used, resolved (for the table's provenance)."""
@@ -238,6 +316,7 @@ class Manifest:
             "components": list(self.components),
             "length_scale": self.length_scale,
             "transitions": [dataclasses.asdict(t) for t in self.transitions],
+            **({} if self.dispersion is None else {"dispersion": self.dispersion}),
         }
 
 
@@ -262,6 +341,9 @@ class _Ctx:
 
     def __init__(self, name, lines):
         self.name, self.lines = name, lines
+        #: ``{dispersion}`` in paths: the value put in, whether the manifest allows it, and
+        #: whether the files are checked (not for the set as a whole, only per dispersion).
+        self.dispersion, self.dispersed, self.check_files = None, False, True
 
     def fail(self, path, message):
         where = ".".join(str(p) if not isinstance(p, int) else f"[{p}]" for p in path)
@@ -322,15 +404,27 @@ def load_manifest(path) -> Manifest:
         Naming the file, the line, the key, what was expected and what was found.
     """
     path = Path(path)
-    text = read_text(path, "manifest", ManifestError)
+    return _parse(path, read_text(path, "manifest", ManifestError))
+
+
+def _parse(path: Path, text: str, dispersion=None) -> Manifest:
+    """The manifest in ``text``; with ``dispersion``, that dispersion's files."""
     name = str(path)
     data, lines = load_yaml(io.StringIO(text), name=name)
     ctx = _Ctx(name, lines)
-    base = path.parent
+    # Absolute, so that every model path means the same in a worker process on another
+    # folder and a table's provenance does not depend on where the build ran.
+    base = path.absolute().parent
     data = require_mapping(data, (), lines, name=name)
     check_keys(data, _TOP_KEYS, (), lines, name=name, required=("models", "gridpoints"))
     if "format" in data and data["format"] != FORMAT:
         ctx.fail(("format",), f"expected {FORMAT!r}, found {data['format']!r}")
+    dispersions = None
+    if data.get("dispersions") is not None:
+        dispersions = _dispersions(data["dispersions"], ctx, base)
+        ctx.dispersed = True
+        ctx.dispersion = dispersions.nominal if dispersion is None else dispersion
+        ctx.check_files = dispersion is not None
 
     models = _models(data["models"], ctx, base)
     modes = _modes(data.get("modes"), ctx)
@@ -359,12 +453,105 @@ def load_manifest(path) -> Manifest:
         comps,
         length_scale,
         trans,
+        dispersions,
+        dispersion,
     )
 
 
 def _path(value, p, ctx, base) -> Path:
     ctx.string(value, p)
+    if ctx.dispersed:
+        try:
+            value = value.format(dispersion=ctx.dispersion)
+        except (KeyError, IndexError, ValueError) as e:
+            ctx.fail(
+                p,
+                f"expected a path with {{dispersion}} (and a format spec fitting the id "
+                f"{ctx.dispersion!r}), found {value!r}: {type(e).__name__}: {e}",
+            )
+    elif "{dispersion" in value:
+        ctx.fail(p, f"{value!r} uses {{dispersion}}, but the manifest has no 'dispersions'")
     return base / value
+
+
+def _dispersion_id(value, p, ctx):
+    if isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if isinstance(value, str) and _DISPERSION_NAME.fullmatch(value):
+        return int(value) if value.isdigit() else value
+    ctx.fail(p, f"expected a dispersion id (an integer or a name), found {value!r}")
+
+
+def _dispersions(value, ctx, base) -> DispersionSpec:
+    p = ("dispersions",)
+    value = ctx.mapping(value, p, _DISPERSION_KEYS)
+    given = [k for k in ("ids", "range", "file") if k in value]
+    if len(given) != 1:
+        ctx.fail(p, f"expected one of ids, range or file, found {given or 'none'}")
+    if "ids" in value:
+        items = value["ids"]
+        if not isinstance(items, list) or not items:
+            ctx.fail((*p, "ids"), f"expected a non-empty list of ids, found {items!r}")
+        ids = [_dispersion_id(v, (*p, "ids", i), ctx) for i, v in enumerate(items)]
+    elif "range" in value:
+        r = value["range"]
+        if not isinstance(r, list) or len(r) != 2:
+            ctx.fail((*p, "range"), f"expected [first, last], found {r!r}")
+        a, b = (ctx.number(v, (*p, "range", j), integer=True) for j, v in enumerate(r))
+        if b < a:
+            ctx.fail((*p, "range"), f"expected first <= last, found {r!r}")
+        ids = list(range(a, b + 1))
+    else:
+        f = _path(value["file"], (*p, "file"), ctx, base)
+        text = read_text(f, "dispersion id file", ManifestError)
+        ids = []
+        for n, line in enumerate(text.splitlines(), 1):
+            word = line.split("#", 1)[0].strip()
+            if not word:
+                continue
+            if not _DISPERSION_NAME.fullmatch(word):
+                raise ManifestError(
+                    f"expected one dispersion id a line (an integer or a name), found {word!r}",
+                    path=str(f),
+                    line=n,
+                )
+            ids.append(int(word) if word.isdigit() else word)
+        if not ids:
+            ctx.fail((*p, "file"), f"expected dispersion ids in {f}, found none")
+    seen = set()
+    for v in ids:
+        if v in seen:
+            ctx.fail(p, f"dispersion id {v!r} given twice")
+        seen.add(v)
+    nominal = ids[0]
+    if value.get("nominal") is not None:
+        nominal = _dispersion_id(value["nominal"], (*p, "nominal"), ctx)
+    mode = value.get("gridpoints", "joint")
+    if mode not in ("joint", "each"):
+        ctx.fail((*p, "gridpoints"), f"expected 'joint' or 'each', found {mode!r}")
+    sample = value.get("sample")
+    if sample is not None:
+        sample = int(ctx.number(sample, (*p, "sample"), integer=True, minimum=0))
+    spec = DispersionSpec(
+        (nominal, *(v for v in ids if v != nominal)),
+        nominal,
+        mode,
+        sample,
+        ctx.string(value.get("table", "{dispersion}.h5"), (*p, "table")),
+        line_of(ctx.lines, p),
+    )
+    names = {}
+    for v in spec.ids:
+        try:
+            t = spec.table_name(v)
+        except (KeyError, IndexError, ValueError) as e:
+            ctx.fail((*p, "table"), f"cannot name the table of dispersion {v!r}: {e}")
+        if Path(t).is_absolute() or ".." in Path(t).parts or not t.endswith(".h5"):
+            ctx.fail((*p, "table"), f"expected a relative name ending in .h5, found {t!r}")
+        if t in names:
+            ctx.fail((*p, "table"), f"dispersions {names[t]!r} and {v!r} both get table {t!r}")
+        names[t] = v
+    return spec
 
 
 def _models(value, ctx, base) -> tuple[ModelSpec, ...]:
@@ -412,7 +599,7 @@ def _models(value, ctx, base) -> tuple[ModelSpec, ...]:
         )
         for key in ("source", "geometry", "eigenvalues"):
             f = getattr(spec, key)
-            if f is not None and not f.is_file():
+            if f is not None and ctx.check_files and not f.is_file():
                 ctx.fail((*p, key), f"expected an existing file, found no file at {f}")
         out.append(spec)
     times = [m.time for m in out]

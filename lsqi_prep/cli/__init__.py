@@ -27,7 +27,7 @@ COMMANDS = {
     "pick": ("pick", "pick", "Choose and explain the fit gridpoints of a manifest."),
     "check": ("check", "check", "Check mode-set files, tables and model sets (the CI gate)."),
     "transition": ("transition", "transition", "Carry an elastic state from one model to another."),
-    "samples": ("samples", "samples", "Regenerate the bundled sample model set."),
+    "samples": ("samples", "samples", "Regenerate the sample model set, or write a dispersed one."),
 }
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 
 import click
 
@@ -47,30 +48,129 @@ def progress_printer():
     return report
 
 
+def set_progress(terminal: bool, every: float = 10.0):
+    """Progress of a dispersed build on stderr: a bar on a terminal, else a plain line every
+    ``every`` seconds (and at the end)."""
+    t0 = time.monotonic()
+    last = [t0]
+    failed = [0]
+
+    def report(i, n, what):
+        failed[0] += what.endswith(": failed")
+        now = time.monotonic()
+        rate = i / max(now - t0, 1e-9)
+        eta = (n - i) / rate if rate > 0 else 0.0
+        tail = f"{i}/{n} dispersions, {failed[0]} failed, {rate:.2f}/s, {eta:.0f} s left"
+        if terminal:
+            width = 30
+            bar = "#" * round(width * i / n) + "-" * (width - round(width * i / n))
+            click.echo(f"\r[{bar}] {tail}\033[K", err=True, nl=(i == n))
+        elif now - last[0] >= every or i == n:
+            last[0] = now
+            click.echo(f"build: {tail} ({now - t0:.1f} s)", err=True)
+
+    return report
+
+
+def set_text(summary) -> str:
+    """What ``build`` prints for a dispersed set: the counts, the gridpoints, each failure."""
+    res = summary.results
+    ok = sum(r.status == "ok" for r in res)
+    lines = [
+        f"wrote {summary.index} for {len(res)} dispersions in {summary.seconds:.2f} s "
+        f"({summary.engine}, {summary.workers} worker{'s' * (summary.workers != 1)}): "
+        f"{ok} ok ({summary.skipped} kept from an earlier build), {len(summary.failed)} failed"
+    ]
+    g = summary.gridpoints
+    if g["selection"] == "joint":
+        lines.append(
+            f"  gridpoints: chosen jointly over {len(g['over'])} dispersion(s): "
+            f"{len(g['ids'])} points, worst condition number {g['worst_cond']:.4g}"
+        )
+    else:
+        lines.append(f"  gridpoints: {g['method']}, per dispersion")
+    warned = sum(r.findings for r in res)
+    if warned:
+        lines.append(f"  {warned} warning(s) in the tables (index.json: findings)")
+    lines.extend(f"  failed: dispersion {r.dispersion}: {r.message}" for r in summary.failed)
+    return "\n".join(lines)
+
+
 @click.command()
 @click.argument("manifest", type=click.Path(dir_okay=False))
 @click.option(
     "-o",
     "--output",
     required=True,
-    type=click.Path(dir_okay=False),
-    help="The HDF5 table to write (atomically).",
+    type=click.Path(),
+    help="The HDF5 table to write (atomically); for a dispersed manifest, the folder of "
+    "the tables and index.json.",
 )
 @click.option(
     "--progress/--no-progress",
     default=None,
-    help="Progress on stderr (default: only when stderr is a terminal).",
+    help="Progress on stderr (default: a bar when stderr is a terminal; for a dispersed set "
+    "plain periodic lines otherwise).",
+)
+@click.option("--quiet", "-q", is_flag=True, help="No progress at all.")
+@click.option(
+    "--jobs",
+    "-j",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Dispersed set: worker processes (default: the cores available).",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDRESS",
+    help="Dispersed set: run on the Dask cluster of this scheduler (e.g. tcp://host:8786; "
+    "needs pip install 'lsqi-prep[dask]').",
+)
+@click.option(
+    "--resume",
+    is_flag=True,
+    help="Dispersed set: keep the tables of an earlier build that validate and whose "
+    "inputs and manifest are unchanged (by digest).",
 )
 @guarded
-def build(manifest, output, progress):
-    """Build the HDF5 lookup table from a YAML manifest."""
-    if progress is None:
-        progress = sys.stderr.isatty()
+def build(manifest, output, progress, quiet, jobs, scheduler, resume):
+    """Build the HDF5 lookup table from a YAML manifest (one per dispersion of a dispersed
+    manifest, with OUTPUT/index.json; exit 1 when a dispersion failed)."""
     refuse_stdout(output, "-o", "the table")
     man = load_manifest(manifest)
-    refuse_overwriting_inputs(output, man.inputs(), "-o")
-    summary = build_table(man, output, progress=progress_printer() if progress else None)
-    click.echo(build_text(summary))
+    terminal = sys.stderr.isatty()
+    if man.dispersions is None:
+        given = [o for o, v in (("--jobs", jobs), ("--scheduler", scheduler)) if v is not None]
+        if given or resume:
+            raise click.UsageError(
+                f"{', '.join(given + ['--resume'] * resume)}: only for a manifest with "
+                f"'dispersions' ({manifest} builds one table)"
+            )
+        refuse_overwriting_inputs(output, man.inputs(), "-o")
+        show = terminal if progress is None else progress
+        summary = build_table(
+            man, output, progress=progress_printer() if show and not quiet else None
+        )
+        click.echo(build_text(summary))
+        return
+    from ..dispersions.batch import build_set
+    from ..dispersions.engines import make_engine
+
+    engine = make_engine(jobs, scheduler)
+    try:
+        show = not quiet and (progress is None or progress)
+        summary = build_set(
+            man,
+            output,
+            engine,
+            resume=resume,
+            progress=set_progress(terminal and progress is not False) if show else None,
+        )
+    finally:
+        engine.close()
+    click.echo(set_text(summary))
+    sys.exit(EXIT_FINDINGS if summary.failed else EXIT_OK)
 
 
 @click.command()

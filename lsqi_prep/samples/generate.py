@@ -99,9 +99,12 @@ def round_significant(a: np.ndarray, digits: int = CSV_DIGITS) -> np.ndarray:
     return np.array(flat, dtype=np.float64).reshape(a.shape)
 
 
-def sample_model(t: float, n_modes: int = N_MODES) -> SampleModel:
-    """Build and solve the sample model at flight time ``t`` (s)."""
-    stick = vehicle.stick_model(t)
+def sample_model(
+    t: float, n_modes: int = N_MODES, stick: vehicle.StickModel | None = None
+) -> SampleModel:
+    """Build and solve the sample model at flight time ``t`` (s) (``stick``: a stick model of
+    that time other than the nominal one, e.g. a dispersed one)."""
+    stick = vehicle.stick_model(t) if stick is None else stick
     asm = fem.assemble(stick)
     lam, phi = fem.normal_modes(asm, n_modes)
     dofs, shapes6 = fem.expand_to_six(asm, phi)

@@ -1,0 +1,8 @@
+"""Dispersed (Monte Carlo) model sets: one manifest, one table per dispersion.
+
+- :mod:`.index`: the ``index.json`` layout (written by the batch, read by the runtime)
+- :mod:`.tasks`: the pure work of one dispersion, picklable in and out
+- :mod:`.engines`: in-process, local process pool, Dask cluster
+- :mod:`.batch`: the coordinator (joint gridpoints, the tasks, the index)
+- :mod:`.view`: the check's dispersion view (spread, swaps, outliers across dispersions)
+"""

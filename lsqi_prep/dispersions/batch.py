@@ -1,0 +1,224 @@
+"""A dispersed set: one manifest, one table per dispersion, on any engine.
+
+:func:`build_set` plans one :class:`~.tasks.DispersionTask` per dispersion, chooses the
+gridpoints jointly first when the manifest asks for it (the default with ``method: auto``:
+every Monte Carlo run of a simulator then uses the same points), runs the tasks on an engine
+(:mod:`.engines`), and writes ``index.json`` (:mod:`.index`).  A broken model fails its
+dispersion only; the rest are built.  The coordinator keeps one small result per dispersion,
+never a model (the joint selection holds the models of its sample while it chooses).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from .. import __version__
+from ..errors import LsqiError, ManifestError, SelectionError
+from ..gridpoints.plan import pick_for_manifest
+from ..manifest import Manifest
+from . import index
+from .tasks import (
+    DispersionResult,
+    DispersionTask,
+    Settings,
+    build_dispersion,
+    coordinator_settings,
+    selection_digest,
+    selection_models,
+)
+
+#: ``progress(done, total, what)``: called after each dispersion.
+Progress = Callable[[int, int, str], None]
+
+
+@dataclasses.dataclass(frozen=True)
+class SetSummary:
+    """What :func:`build_set` did.
+
+    Attributes
+    ----------
+    index : Path
+        The ``index.json`` written.
+    results : list of DispersionResult
+        In the manifest's order.
+    seconds : float
+    engine : str
+    workers : int
+    gridpoints : dict
+        How the gridpoints were chosen (as in ``index.json``).
+    """
+
+    index: Path
+    results: list
+    seconds: float
+    engine: str
+    workers: int
+    gridpoints: dict
+
+    @property
+    def failed(self) -> list:
+        return [r for r in self.results if r.status != "ok"]
+
+    @property
+    def skipped(self) -> int:
+        return sum(r.skipped for r in self.results)
+
+
+def _previous(folder: Path, resume: bool) -> dict:
+    """Entries of an earlier index by id (with its manifest digest), for ``--resume``."""
+    if not resume or not (folder / index.NAME).is_file():
+        return {}
+    try:
+        doc = index.read_index(folder)
+    except LsqiError:
+        return {}  # an unreadable index resumes nothing
+    sha = doc.get("manifest_sha256")
+    return {e["id"]: {**e, "manifest_sha256": sha} for e in doc["dispersions"]}
+
+
+def joint_gridpoints(man: Manifest, engine, settings: Settings):
+    """``((point_ids, notes), figures, failures)`` of a joint selection over the sample, or
+    ``(None, figures, {})`` when each dispersion keeps the manifest's own rule (explicit lists,
+    or ``gridpoints: each``).
+
+    ``failures`` maps the ids of the sample that could not be read to the message.
+    """
+    spec = man.dispersions
+    if man.gridpoints.method != "auto" or spec.gridpoints == "each":
+        how = "explicit" if man.gridpoints.method != "auto" else "each"
+        return None, {"selection": how, "method": man.gridpoints.method}, {}
+    sample = spec.selection_sample()
+    tasks = [DispersionTask(man, d, "", None, "", settings) for d in sample]
+    prepared, failures = {}, {}
+    for task, res in engine.map(selection_models, tasks):
+        if isinstance(res, str):
+            failures[task.dispersion] = f"cannot be read for the gridpoint selection: {res}"
+        else:
+            prepared[task.dispersion] = res
+    over = [d for d in sample if d in prepared]
+    if not over:
+        raise SelectionError(
+            "gridpoints: no dispersion of the selection sample could be read: "
+            + "; ".join(f"{d}: {m}" for d, m in failures.items())
+        )
+    models = [
+        dataclasses.replace(pm, spec=dataclasses.replace(pm.spec, name=f"{d}/{pm.spec.name}"))
+        for d in over
+        for pm in prepared[d]
+    ]
+    del prepared
+    pick = pick_for_manifest(man, models)
+    notes = pick.notes()
+    cond = notes.pop("gridpoint_cond")
+    notes["gridpoint_joint_over"] = over
+    ids = [int(p) for p in pick.result.point_ids]
+    figures = {
+        "selection": "joint",
+        "method": "auto",
+        "over": over,
+        "ids": ids,
+        "worst_cond": notes["gridpoint_worst_cond"],
+        "cond": cond,
+        "notes": notes,
+    }
+    return (ids, notes), figures, failures
+
+
+def build_set(
+    man: Manifest,
+    folder,
+    engine,
+    *,
+    resume: bool = False,
+    progress: Progress | None = None,
+    settings: Settings | None = None,
+) -> SetSummary:
+    """Build every dispersion of ``man`` into ``folder`` and write ``folder/index.json``.
+
+    Parameters
+    ----------
+    man : Manifest
+        With ``dispersions`` (see :mod:`lsqi_prep.manifest`).
+    folder : path
+        Created if missing; the tables go where ``dispersions.table`` names them.
+    engine
+        From :func:`lsqi_prep.dispersions.engines.make_engine`.
+    resume : bool
+        Keep the tables of an earlier build that validate and whose inputs, manifest and
+        gridpoints are unchanged (by digest).
+    progress : callable, optional
+    settings : Settings, optional
+        Default: this process's environment (:func:`~.tasks.coordinator_settings`).
+
+    Returns
+    -------
+    SetSummary
+
+    Raises
+    ------
+    ManifestError
+        A manifest without ``dispersions``.
+    SelectionError
+        No dispersion of a joint selection's sample can be read.
+    """
+    if man.dispersions is None:
+        raise ManifestError("has no 'dispersions'; build it with -o TABLE.h5", path=str(man.path))
+    t0 = time.perf_counter()
+    settings = coordinator_settings() if settings is None else settings
+    folder = Path(folder).absolute()
+    folder.mkdir(parents=True, exist_ok=True)
+    previous = _previous(folder, resume)
+    spec = man.dispersions
+    chosen, figures, results = joint_gridpoints(man, engine, settings)
+    results = {d: DispersionResult(d, "failed", message=m) for d, m in results.items()}
+    digest = selection_digest(chosen)
+    figures["sha256"] = digest
+
+    def tasks():
+        for d in spec.ids:
+            if d not in results:
+                out = str(folder / spec.table_name(d))
+                yield DispersionTask(man, d, out, chosen, digest, settings, previous.get(d))
+
+    total = len(spec.ids)
+    done = len(results)
+    for task, res in engine.map(build_dispersion, tasks()):
+        results[task.dispersion] = res
+        done += 1
+        if progress is not None:
+            what = "kept" if res.skipped else res.status
+            progress(done, total, f"dispersion {task.dispersion}: {what}")
+    ordered = [results[d] for d in spec.ids]
+    doc = {
+        "format": index.FORMAT,
+        "manifest": str(man.path.absolute()),
+        "manifest_sha256": man.sha256,
+        "tool_version": __version__,
+        "nominal": spec.nominal,
+        "gridpoints": figures,
+        "dispersions": [_entry(r, spec, digest) for r in ordered],
+        "summary": {
+            "ok": sum(r.status == "ok" for r in ordered),
+            "failed": sum(r.status != "ok" for r in ordered),
+        },
+    }
+    path = index.write_index(folder, doc)
+    return SetSummary(path, ordered, time.perf_counter() - t0, engine.name, engine.workers, figures)
+
+
+def _entry(r: DispersionResult, spec, digest: str) -> dict:
+    return {
+        "id": r.dispersion,
+        "nominal": r.dispersion == spec.nominal,
+        "table": spec.table_name(r.dispersion),
+        "status": r.status,
+        "sha256": r.sha256,
+        "inputs": r.inputs,
+        "findings": r.findings,
+        "message": r.message,
+        "gridpoints_sha256": digest,
+        "gridpoints": r.gridpoints,
+    }

@@ -1,0 +1,152 @@
+"""Engines that run tasks: in this process, on a local process pool, on a Dask cluster.
+
+An engine maps a pure function over tasks and yields ``(task, result)`` as results come in
+(any order).  At most ``window`` tasks are out at once, so the coordinator holds a bounded
+number of tasks and results whatever the number of dispersions.  The functions are the ones
+of :mod:`.tasks`: picklable in and out.
+"""
+
+from __future__ import annotations
+
+import collections
+import concurrent.futures
+import multiprocessing
+import os
+from collections.abc import Callable, Iterable, Iterator
+
+from ..errors import LsqiError
+
+
+def available_cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+class SerialEngine:
+    """Every task in this process, one after the other (``--jobs 1``)."""
+
+    workers = 1
+    name = "serial"
+
+    def map(self, fn: Callable, tasks: Iterable) -> Iterator[tuple]:
+        for task in tasks:
+            yield task, fn(task)
+
+    def close(self) -> None:
+        pass
+
+
+class ProcessEngine:
+    """A local pool of ``jobs`` worker processes (the default engine).
+
+    Workers are forked from a small server process (``forkserver``) that has imported the
+    task module once, so a worker starts in milliseconds and holds no state of the coordinator.
+    """
+
+    name = "process pool"
+
+    def __init__(self, jobs: int):
+        if jobs < 1:
+            raise LsqiError(f"--jobs: expected a number of workers >= 1, found {jobs}")
+        self.workers = jobs
+        method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else None
+        ctx = multiprocessing.get_context(method)
+        if method == "forkserver":
+            ctx.set_forkserver_preload(["lsqi_prep.dispersions.tasks"])
+        self._pool = concurrent.futures.ProcessPoolExecutor(jobs, mp_context=ctx)
+
+    def map(self, fn: Callable, tasks: Iterable) -> Iterator[tuple]:
+        pending: dict = {}
+        todo = iter(tasks)
+        window = 2 * self.workers
+        for task in todo:
+            pending[self._pool.submit(fn, task)] = task
+            if len(pending) < window:
+                continue
+            done, _ = concurrent.futures.wait(
+                pending, return_when=concurrent.futures.FIRST_COMPLETED
+            )
+            for fut in done:
+                yield pending.pop(fut), fut.result()
+        for fut in concurrent.futures.as_completed(list(pending)):
+            yield pending.pop(fut), fut.result()
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskEngine:
+    """A Dask distributed cluster at ``address`` (``dask scheduler`` and ``dask worker``
+    processes started by the user).  Workers must see the files at the same paths.
+
+    Raises
+    ------
+    LsqiError
+        Dask is not installed (``pip install 'lsqi-prep[dask]'``), or the scheduler cannot be
+        reached within ``timeout`` seconds.
+    """
+
+    name = "dask"
+
+    def __init__(self, address: str, timeout: float = 30.0):
+        try:
+            import distributed
+        except ImportError:
+            raise LsqiError(
+                "--scheduler needs Dask: pip install 'lsqi-prep[dask]' (or distributed)"
+            ) from None
+        self._distributed = distributed
+        try:
+            self._client = distributed.Client(address, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError) as e:
+            raise LsqiError(
+                f"--scheduler: cannot reach a Dask scheduler at {address!r}: {e}"
+            ) from None
+        threads = self._client.nthreads()
+        self.workers = max(1, sum(threads.values()))
+        self.address = address
+
+    def map(self, fn: Callable, tasks: Iterable) -> Iterator[tuple]:
+        window = 2 * self.workers
+        pending: dict = {}
+        done = self._distributed.as_completed()
+        queue = collections.deque()
+        todo = iter(tasks)
+
+        def submit(task):
+            fut = self._client.submit(fn, task, pure=False)
+            pending[fut.key] = task
+            done.add(fut)
+
+        for task in todo:
+            submit(task)
+            if len(pending) >= window:
+                break
+        for fut in done:
+            task = pending.pop(fut.key)
+            queue.append((task, fut.result()))
+            fut.release()
+            nxt = next(todo, None)
+            if nxt is not None:
+                submit(nxt)
+            while queue:
+                yield queue.popleft()
+
+    def close(self) -> None:
+        self._client.close()
+
+
+def make_engine(jobs: int | None = None, scheduler: str | None = None):
+    """The engine for ``--jobs`` / ``--scheduler``: Dask with a scheduler, else a process
+    pool of ``jobs`` workers (default: the cores available), serial for one."""
+    if scheduler is not None:
+        if jobs is not None:
+            raise LsqiError("give --jobs or --scheduler, not both (the cluster sets the workers)")
+        return DaskEngine(scheduler)
+    jobs = available_cores() if jobs is None else jobs
+    if jobs == 1:
+        return SerialEngine()
+    return ProcessEngine(jobs)
