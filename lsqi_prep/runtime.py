@@ -21,8 +21,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .errors import SelectionError, listed
+from .dispersions.index import NAME as INDEX_NAME
+from .dispersions.index import read_index
+from .errors import SelectionError, TableError, listed
 from .lsqi import CASES, SecularProblem
+from .modeset import file_sha256
 from .table import TableModel, read_table
 
 METHODS = ("lsqi", "pinv", "direct", "zero")
@@ -289,6 +292,82 @@ class Table:
         return Transition(self.model(src), self.model(dst), method, energy_retention)
 
 
-def load(path: str | Path) -> Table:
-    """Load a table written by ``lsqi-prep build`` (checksums verified on read)."""
+def load(path: str | Path) -> Table | TableSet:
+    """Load a table written by ``lsqi-prep build`` (checksums verified on read); a dispersed
+    set's ``index.json`` (or its folder) gives the :class:`TableSet` (see :func:`load_set`)."""
+    p = Path(path)
+    if p.is_dir() or p.name == INDEX_NAME:
+        return load_set(p)
     return Table(read_table(path), str(path))
+
+
+class TableSet:
+    """A dispersed set built by ``lsqi-prep build`` (one table per dispersion, ``index.json``).
+
+    Tables are opened when asked for, so a set of thousands costs nothing to open.
+
+    Attributes
+    ----------
+    folder : Path
+    index : dict
+        ``index.json`` as read (:mod:`lsqi_prep.dispersions.index`).
+    ids : list
+        Every dispersion id, the nominal first.
+    nominal : int or str
+    """
+
+    def __init__(self, folder: Path, index: dict):
+        self.folder, self.index = folder, index
+        self._entries = {e["id"]: e for e in index["dispersions"]}
+        self.ids = list(self._entries)
+        self.nominal = index.get("nominal", self.ids[0] if self.ids else None)
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def entry(self, dispersion) -> dict:
+        """The index entry of ``dispersion`` (status, table, digests, findings, message)."""
+        if dispersion not in self._entries:
+            raise SelectionError(
+                f"{self.folder}: no dispersion {dispersion!r} in the set "
+                f"(it has {listed(self.ids)})"
+            )
+        return self._entries[dispersion]
+
+    @property
+    def ok(self) -> list:
+        """The ids whose table was built."""
+        return [d for d, e in self._entries.items() if e["status"] == "ok"]
+
+    def table(self, dispersion) -> Table:
+        """The table of ``dispersion``.
+
+        Raises
+        ------
+        SelectionError
+            No such dispersion, or its build failed (with the index's message).
+        TableError
+            The table file does not read or is not the one the index recorded (digest).
+        """
+        e = self.entry(dispersion)
+        if e["status"] != "ok":
+            raise SelectionError(
+                f"{self.folder}: dispersion {dispersion!r} failed to build: {e.get('message')}"
+            )
+        path = self.folder / e["table"]
+        if e.get("sha256") and file_sha256(path) != e["sha256"]:
+            raise TableError(
+                f"{path}: not the table index.json recorded for dispersion {dispersion!r} "
+                "(its sha256 differs): rebuild the set"
+            )
+        return Table(read_table(path), str(path))
+
+    __getitem__ = table
+
+
+def load_set(folder: str | Path) -> TableSet:
+    """Open a dispersed set: ``folder`` holds ``index.json`` (or is that file)."""
+    p = Path(folder)
+    if p.name == INDEX_NAME and not p.is_dir():
+        p = p.parent
+    return TableSet(p, read_index(p))

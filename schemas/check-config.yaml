@@ -51,6 +51,11 @@ modelset:
   seed: 2012
   # Energy retention fraction rho of the LSQI constraint (MATH.md section 2), in (0, 1].
   energy_retention: 1.0
+  # Dispersed sets (the dispersion view): a dispersion's mode whose frequency lies more than
+  # this many standard deviations (over the dispersions) from the mean is an outlier (MD003);
+  # 3 sigma holds 99.7 % of a normal spread.  A mode's best MAC against the nominal below
+  # mac_match is reported too (MD004).
+  dispersion_outlier_sigma: 3.0
 
 factors:
   # Identities of stored GSVD factors, MATH.md section 5, with tau = tau_factor*max(m,k)*eps:

@@ -12,7 +12,8 @@ One call, :func:`run_checks`, does everything the command needs::
 - With a manifest, each model's source is checked with what the manifest says about it
   (companion eigenvalues, ``mass_normalized``, subcase, geometry), the selected gridpoints are
   judged per model, and the model set (flight order, the manifest's mode selection and
-  transitions) by :mod:`.modelset`.
+  transitions) by :mod:`.modelset`; a dispersed manifest's nominal so, and every dispersion
+  against the nominal by :mod:`.dispersions`.
 
 Nothing here changes data.  Bad usage (no input at all, an invalid configuration or manifest)
 raises :class:`~lsqi_prep.errors.LsqiError` (exit status 2 in the CLI); everything found in the
@@ -38,6 +39,7 @@ from ..prepare import attach_companion, model_dofs
 from ..readers import pick_subcase, read_eigenvalues
 from ..readers.bdf import read_geometry
 from .config import CheckConfig, load_config
+from .dispersions import DispersionView, dispersion_view, report_dispersions
 from .findings import CODES, Collector, Finding, exit_code
 from .modelset import ModelInput, check_modelset
 from .modes import check_file, check_geometry, check_gridpoints, check_sets, read_for_check
@@ -69,11 +71,14 @@ class CheckReport:
         Every ``(file, code)`` check that ran, whether or not it found anything.
     config : CheckConfig
         The thresholds used.
+    dispersions : DispersionView or None
+        The dispersion view of a dispersed manifest (for ``--plot``).
     """
 
     findings: tuple
     ran: tuple
     config: CheckConfig
+    dispersions: DispersionView | None = None
 
     def exit_code(self, *, strict: bool = False) -> int:
         """0 no errors, 1 errors (and warnings with ``strict``), 2 unreadable input."""
@@ -132,9 +137,18 @@ def run_checks(
             check_table(f, out, cfg)
         else:
             check_file(f, out, cfg)
-    if man is not None:
+    view = None
+    if man is not None and man.dispersions is not None:
+        # The nominal is checked as any model set; then every dispersion against it.
+        try:
+            _check_manifest(man.for_dispersion(man.dispersions.nominal), out, cfg)
+        except LsqiError:
+            pass  # the dispersion view reports the nominal as failed
+        view = dispersion_view(man, cfg)
+        report_dispersions(view, out, cfg, str(man.path))
+    elif man is not None:
         _check_manifest(man, out, cfg)
-    return CheckReport(tuple(out.findings), tuple(out.ran), cfg)
+    return CheckReport(tuple(out.findings), tuple(out.ran), cfg, view)
 
 
 def _check_manifest(man, out: Collector, cfg: CheckConfig) -> None:

@@ -50,7 +50,7 @@ def _codes(*rows) -> dict[str, CheckCode]:
 
 
 #: Every check code, by code.  Group prefixes: IO input files, MS mode-set files, GP selected
-#: gridpoints, MX model sets (transitions), TB tables.
+#: gridpoints, MX model sets (transitions), MD dispersed sets, TB tables.
 CODES: Mapping[str, CheckCode] = _codes(
     ("IO001-missing", ERROR, "an input file does not exist or is a directory", True),
     ("IO002-format", ERROR, "an input file is of no known format", True),
@@ -114,6 +114,37 @@ CODES: Mapping[str, CheckCode] = _codes(
     ("MX007-twang", WARNING, "the pinv fit would multiply the energy (a 'twang' at transition)"),
     ("MX008-residual", WARNING, "the LSQI fit leaves a large relative residual"),
     ("MX009-skipped", WARNING, "transition checks could not run (masses unknown, rank deficient)"),
+    (
+        "MD001-spread",
+        INFO,
+        "dispersed set: frequency spread of a nominal mode over the dispersions",
+    ),
+    (
+        "MD002-swapped",
+        WARNING,
+        "dispersed set: a dispersion's modes come in another order than the nominal's",
+    ),
+    (
+        "MD003-outlier",
+        WARNING,
+        "dispersed set: a mode's frequency lies beyond the stated number of standard deviations",
+    ),
+    (
+        "MD004-unmatched",
+        WARNING,
+        "dispersed set: a nominal mode's best MAC in a dispersion is below the match threshold",
+    ),
+    (
+        "MD005-twang",
+        WARNING,
+        "dispersed set: the pinv fit multiplies the energy at a transition of some dispersion",
+    ),
+    (
+        "MD006-energy",
+        INFO,
+        "dispersed set: worst energy ratios and LSQI residual of a transition over the dispersions",
+    ),
+    ("MD007-failed", ERROR, "dispersed set: a dispersion's models cannot be read or prepared"),
     ("TB001-invalid", ERROR, "the table fails schema or checksum validation"),
     ("TB002-factors", ERROR, "stored GSVD factors fail their identities (MATH.md section 5)"),
     ("TB003-version", ERROR, "the table's format version is not supported"),

@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from ..atomic import atomic_text
+from ..atomic import atomic_path, atomic_text
 from ..check import run_checks
 from ..manifest import load_manifest
 from ._common import guarded, refuse_overwriting_inputs
@@ -33,10 +33,17 @@ from ._common import guarded, refuse_overwriting_inputs
     default=None,
     help="Also write JUnit XML (one test case per file and check) to this file (- for stdout).",
 )
+@click.option(
+    "--plot",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Dispersed manifest: a PNG of frequency against flight time per mode with the "
+    "dispersion band and the mode swaps (needs matplotlib).",
+)
 @click.option("--strict", is_flag=True, help="Warnings fail the check too.")
 @click.option("--quiet", "-q", is_flag=True, help="Leave info findings out of the text report.")
 @guarded
-def check(files, manifest, config, as_json, junit, strict, quiet):
+def check(files, manifest, config, as_json, junit, plot, strict, quiet):
     """Check mode-set files, tables and model sets; never changes them.
 
     Exit status: 0 no errors, 1 errors found (or warnings, with --strict), 2 bad usage or
@@ -45,7 +52,15 @@ def check(files, manifest, config, as_json, junit, strict, quiet):
     man = None if manifest is None else load_manifest(manifest)
     inputs = list(files) + ([] if config is None else [config])
     refuse_overwriting_inputs(junit, inputs + list(man.inputs() if man else ()), "--junit")
+    refuse_overwriting_inputs(plot, inputs + list(man.inputs() if man else ()), "--plot")
+    if plot is not None and (man is None or man.dispersions is None):
+        raise click.UsageError("--plot: only with a dispersed --manifest")
     report = run_checks(files, manifest=man, config=config)
+    if plot is not None:
+        from ..check.dispersion_plot import plot_dispersions
+
+        with atomic_path(plot, suffix=".png") as tmp:
+            plot_dispersions(report.dispersions, tmp)
     if junit == "-":
         click.echo(report.junit(strict=strict))
     elif junit is not None:

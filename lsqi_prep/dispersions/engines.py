@@ -8,8 +8,8 @@ of :mod:`.tasks`: picklable in and out.
 
 from __future__ import annotations
 
-import collections
 import concurrent.futures
+import itertools
 import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Iterator
@@ -110,30 +110,26 @@ class DaskEngine:
         self.address = address
 
     def map(self, fn: Callable, tasks: Iterable) -> Iterator[tuple]:
-        window = 2 * self.workers
         pending: dict = {}
-        done = self._distributed.as_completed()
-        queue = collections.deque()
         todo = iter(tasks)
 
         def submit(task):
             fut = self._client.submit(fn, task, pure=False)
             pending[fut.key] = task
-            done.add(fut)
+            return fut
 
-        for task in todo:
-            submit(task)
-            if len(pending) >= window:
-                break
+        first = [submit(t) for t in itertools.islice(todo, 2 * self.workers)]
+        if not first:
+            return
+        done = self._distributed.as_completed(first, loop=self._client.loop)
         for fut in done:
             task = pending.pop(fut.key)
-            queue.append((task, fut.result()))
+            result = fut.result()
             fut.release()
             nxt = next(todo, None)
             if nxt is not None:
-                submit(nxt)
-            while queue:
-                yield queue.popleft()
+                done.add(submit(nxt))
+            yield task, result
 
     def close(self) -> None:
         self._client.close()

@@ -1,0 +1,259 @@
+"""The dispersion view of ``check --manifest``: every dispersion of a set against the nominal.
+
+For each flight time, every mode of the nominal model is tracked by MAC into the same model of
+each dispersion (:func:`~.modelset.track_modes`, one-to-one, near-repeated groups as
+subspaces), which gives per nominal mode the frequency it has in each dispersion.  Then:
+
+- MD001: the frequency spread of each nominal mode over the dispersions (mean, standard
+  deviation, range);
+- MD002: dispersions whose modes come in another order than the nominal's (mode swaps: a
+  simulator that takes "mode 9" from every dispersion gets different physical modes);
+- MD003: frequencies more than ``modelset.dispersion_outlier_sigma`` standard deviations from
+  the mean; MD004: nominal modes whose best MAC in a dispersion is below ``modelset.mac_match``;
+- MD005 / MD006: the twang forecast (:func:`~.modelset.energy_forecast`, the runtime's
+  transition on the models as the build stores them) of every transition of every dispersion,
+  the worst over the set per transition;
+- MD007: a dispersion that cannot be read or prepared.
+
+Models are read one dispersion at a time (each file once); only the nominal's models and a few
+numbers per dispersion are kept.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import LsqiError
+from ..factors import factor_model
+from ..gridpoints.plan import choose_gridpoints
+from ..load import load_models
+from ..manifest import Manifest
+from ..prepare import model_dofs
+from .config import CheckConfig
+from .findings import Collector
+from .modelset import ModelInput, energy_forecast, track_modes
+
+DISPERSION_CODES = (
+    "MD001-spread",
+    "MD002-swapped",
+    "MD003-outlier",
+    "MD004-unmatched",
+    "MD005-twang",
+    "MD006-energy",
+    "MD007-failed",
+)
+
+
+@dataclasses.dataclass
+class DispersionView:
+    """What the view found (plain data; :func:`report_dispersions` turns it into findings).
+
+    Attributes
+    ----------
+    models : list of (str, float)
+        Model name and flight time, in flight order.
+    mode_ids, nominal_hz : dict of str to ndarray
+        Per model, the nominal's mode ids and frequencies (k,).
+    dispersions : list
+        The ids compared with the nominal (read and prepared), in the manifest's order.
+    frequency_hz, mac : dict of str to (n_dispersions, k) float64
+        The frequency and MAC of each nominal mode's match in each dispersion (NaN: no match).
+    swaps : list of (dispersion, model, list of int)
+        Dispersions whose modes change order, with the nominal mode ids involved.
+    forecasts : dict of (str, str) to dict
+        Per transition: the worst ``pinv_v``, ``pinv_t``, ``residual`` over the dispersions,
+        each with the dispersion that gave it (keys ``*_dispersion``).
+    failed : dict
+        Dispersion id -> message.
+    """
+
+    models: list
+    mode_ids: dict
+    nominal_hz: dict
+    dispersions: list = dataclasses.field(default_factory=list)
+    frequency_hz: dict = dataclasses.field(default_factory=dict)
+    mac: dict = dataclasses.field(default_factory=dict)
+    swaps: list = dataclasses.field(default_factory=list)
+    forecasts: dict = dataclasses.field(default_factory=dict)
+    failed: dict = dataclasses.field(default_factory=dict)
+
+
+def _model_inputs(man: Manifest, prepared) -> dict:
+    """The models as the build stores them, for the energy forecasts (None where the model
+    cannot be factored: the per-model checks say why)."""
+    chosen, notes = choose_gridpoints(man, prepared)
+    out = {}
+    for pm in prepared:
+        rigid = np.isin(pm.modes.mode_ids, pm.info.get("rigid_modes", []))
+        dofs = model_dofs(pm.modes, chosen, man.components)
+        try:
+            record = factor_model(pm, dofs, notes).record
+        except LsqiError:
+            record = None
+        out[pm.spec.name] = ModelInput(pm.spec.name, pm.modes, rigid, dofs, record)
+    return out
+
+
+def _forecast(view: DispersionView, man: Manifest, inputs: dict, d, cfg: CheckConfig) -> None:
+    for t in man.transitions:
+        a, b = inputs[t.from_], inputs[t.to]
+        if a.record is None or b.record is None:
+            continue
+        try:
+            fc = energy_forecast(a, b, cfg, (t.energy_retention_v, t.energy_retention_t))
+        except LsqiError:
+            continue
+        worst = view.forecasts.setdefault((t.from_, t.to), {})
+        for key, value in (("pinv_v", fc.pinv_v), ("pinv_t", fc.pinv_t), ("residual", fc.residual)):
+            if np.isfinite(value) and value > worst.get(key, -np.inf):
+                worst[key], worst[f"{key}_dispersion"] = float(value), d
+        worst["n"] = worst.get("n", 0) + 1
+
+
+def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
+    """Compare every dispersion of ``man`` with its nominal (None when the nominal itself
+    cannot be read: ``failed`` then says why, through :func:`report_dispersions`)."""
+    spec = man.dispersions
+    try:
+        nominal_man = man.for_dispersion(spec.nominal)
+        nominal = load_models(nominal_man)
+    except (LsqiError, OSError) as e:
+        view = DispersionView([], {}, {})
+        view.failed[spec.nominal] = str(e)
+        return view
+    view = DispersionView(
+        [(pm.spec.name, pm.spec.time) for pm in nominal],
+        {pm.spec.name: pm.modes.mode_ids for pm in nominal},
+        {pm.spec.name: pm.modes.frequencies_hz for pm in nominal},
+    )
+    rows: dict = {pm.spec.name: ([], []) for pm in nominal}
+    try:
+        _forecast(view, nominal_man, _model_inputs(nominal_man, nominal), spec.nominal, cfg)
+    except LsqiError:
+        pass  # the model-set checks of the nominal report it
+    for d in spec.ids[1:]:
+        try:
+            dman = man.for_dispersion(d)
+            prepared = load_models(dman)
+        except (LsqiError, OSError) as e:
+            view.failed[d] = str(e)
+            continue
+        view.dispersions.append(d)
+        for nom, pm in zip(nominal, prepared, strict=True):
+            name = nom.spec.name
+            rigid_n = np.isin(nom.modes.mode_ids, nom.info.get("rigid_modes", []))
+            rigid_d = np.isin(pm.modes.mode_ids, pm.info.get("rigid_modes", []))
+            tr = track_modes(nom.modes, pm.modes, rigid_n, rigid_d, cfg)
+            f = np.full(nom.modes.n_modes, np.nan)
+            best = tr.mac.max(axis=1) if tr.mac.shape[1] else np.zeros(nom.modes.n_modes)
+            for i, j, _ in tr.pairs:
+                f[i] = pm.modes.frequencies_hz[j]
+            rows[name][0].append(f)
+            rows[name][1].append(best)
+            if tr.swapped:
+                ids = nom.modes.mode_ids
+                involved = sorted({int(ids[p[0]]) for s in tr.swapped for p in s})
+                view.swaps.append((d, name, involved))
+        try:
+            _forecast(view, dman, _model_inputs(dman, prepared), d, cfg)
+        except LsqiError:
+            pass
+    k = {name: ids.size for name, ids in view.mode_ids.items()}
+    for name, (f, m) in rows.items():
+        view.frequency_hz[name] = np.array(f).reshape(-1, k[name])
+        view.mac[name] = np.array(m).reshape(-1, k[name])
+    return view
+
+
+def report_dispersions(view: DispersionView, out: Collector, cfg: CheckConfig, file: str) -> None:
+    """MD001..MD007 from a :class:`DispersionView`."""
+    out.ran_on(file, DISPERSION_CODES)
+    c = cfg.modelset
+    for d, message in view.failed.items():
+        out.add("MD007-failed", f"dispersion {d}: {message}", file=file, model=str(d))
+    ids = view.dispersions
+    for name, _ in view.models:
+        f = view.frequency_hz[name]
+        for j, mode in enumerate(view.mode_ids[name]):
+            nom = float(view.nominal_hz[name][j])
+            col = f[:, j]
+            have = col[np.isfinite(col)]
+            if have.size:
+                mean, std = float(have.mean()), float(have.std())
+                out.add(
+                    "MD001-spread",
+                    f"mode {mode} ({nom:.4g} Hz nominal): mean {mean:.4g} Hz, standard "
+                    f"deviation {std / mean:.2%}, {have.min():.4g} .. {have.max():.4g} Hz over "
+                    f"{have.size} dispersion(s)",
+                    file=file,
+                    model=name,
+                    modes=[mode],
+                    value=std / mean,
+                )
+                if have.size >= 3 and std > 0:
+                    for i in np.flatnonzero(
+                        np.abs(col - mean) > c["dispersion_outlier_sigma"] * std
+                    ):
+                        z = abs(col[i] - mean) / std
+                        out.add(
+                            "MD003-outlier",
+                            f"dispersion {ids[i]}: mode {mode} at {col[i]:.4g} Hz is {z:.2f} "
+                            f"standard deviations from the mean {mean:.4g} Hz",
+                            file=file,
+                            model=f"{ids[i]}/{name}",
+                            modes=[mode],
+                            value=z,
+                            threshold=c["dispersion_outlier_sigma"],
+                        )
+            for i in np.flatnonzero(view.mac[name][:, j] < c["mac_match"]):
+                out.add(
+                    "MD004-unmatched",
+                    f"dispersion {ids[i]}: nominal mode {mode} ({nom:.4g} Hz) has no match "
+                    f"(best MAC {view.mac[name][i, j]:.2f})",
+                    file=file,
+                    model=f"{ids[i]}/{name}",
+                    modes=[mode],
+                    value=float(view.mac[name][i, j]),
+                    threshold=c["mac_match"],
+                )
+    for d, name, involved in view.swaps:
+        out.add(
+            "MD002-swapped",
+            f"dispersion {d}: the modes come in another order than the nominal's "
+            f"(nominal modes {', '.join(map(str, involved))} change places)",
+            file=file,
+            model=f"{d}/{name}",
+            modes=involved,
+            value=len(involved),
+        )
+    for (a, b), w in view.forecasts.items():
+        if "pinv_v" not in w and "pinv_t" not in w:
+            continue
+        at = {"file": file, "model": f"{a} -> {b}"}
+        parts = [
+            f"{label} up to {w[key]:.3g} (dispersion {w[key + '_dispersion']})"
+            for key, label in (("pinv_v", "pinv V1/V0"), ("pinv_t", "pinv T1/T0"))
+            if key in w
+        ]
+        if "residual" in w:
+            parts.append(
+                f"LSQI residual up to {w['residual']:.3g} (dispersion {w['residual_dispersion']})"
+            )
+        out.add(
+            "MD006-energy",
+            f"over {w['n']} dispersion(s): " + "; ".join(parts),
+            value=w.get("pinv_v"),
+            **at,
+        )
+        for key, what in (("pinv_v", "V1/V0"), ("pinv_t", "T1/T0")):
+            if w.get(key, 0.0) > c["twang_ratio"]:
+                out.add(
+                    "MD005-twang",
+                    f"in dispersion {w[key + '_dispersion']} the pinv fit multiplies the "
+                    f"energy: {what} = {w[key]:.3g} (LSQI keeps it at most the retention)",
+                    value=w[key],
+                    threshold=c["twang_ratio"],
+                    **at,
+                )
