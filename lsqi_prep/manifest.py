@@ -268,6 +268,9 @@ class Manifest:
     dispersions: DispersionSpec | None = None
     #: The dispersion this manifest was expanded for (see :meth:`for_dispersion`).
     dispersion: int | str | None = None
+    #: The absolute folder its paths are relative to (where it was loaded, so a worker
+    #: process elsewhere expands it to the same files).
+    folder: Path | None = None
 
     def model(self, name: str) -> ModelSpec:
         return next(m for m in self.models if m.name == name)
@@ -295,7 +298,7 @@ class Manifest:
                 path=str(self.path),
                 line=self.dispersions.line,
             )
-        return _parse(self.path, self.text, dispersion)
+        return _parse(self.path, self.text, dispersion, self.folder)
 
     def build_parameters(self) -> dict:
         """Every parameter the build used, resolved (for the table's provenance)."""
@@ -407,14 +410,15 @@ def load_manifest(path) -> Manifest:
     return _parse(path, read_text(path, "manifest", ManifestError))
 
 
-def _parse(path: Path, text: str, dispersion=None) -> Manifest:
-    """The manifest in ``text``; with ``dispersion``, that dispersion's files."""
+def _parse(path: Path, text: str, dispersion=None, folder: Path | None = None) -> Manifest:
+    """The manifest in ``text``; with ``dispersion``, that dispersion's files.  Paths are
+    relative to ``folder`` (default: the manifest's own)."""
     name = str(path)
     data, lines = load_yaml(io.StringIO(text), name=name)
     ctx = _Ctx(name, lines)
     # Absolute, so that every model path means the same in a worker process on another
     # folder and a table's provenance does not depend on where the build ran.
-    base = path.absolute().parent
+    base = path.absolute().parent if folder is None else folder
     data = require_mapping(data, (), lines, name=name)
     check_keys(data, _TOP_KEYS, (), lines, name=name, required=("models", "gridpoints"))
     if "format" in data and data["format"] != FORMAT:
@@ -455,6 +459,7 @@ def _parse(path: Path, text: str, dispersion=None) -> Manifest:
         trans,
         dispersions,
         dispersion,
+        base,
     )
 
 

@@ -62,6 +62,7 @@ def plot_dispersions(view, path, *, title: str | None = None) -> Path:
                 ys.append(view.nominal_hz[n][j])
         ax.plot(xs, ys, "kx", markersize=9, label=f"mode swap ({len(swapped)})")
     ax.set_xlabel("flight time (s)")
+    ax.set_yscale("log")
     ax.set_ylabel("frequency (Hz)")
     n_disp = len(view.dispersions)
     ax.set_title(title or f"nominal and {n_disp} dispersion(s): band = range over dispersions")

@@ -1,0 +1,403 @@
+"""Dispersed sets: the manifest's dispersions, the batch on every engine, resume, failures,
+joint gridpoints, the runtime's set, the check's dispersion view."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from lsqi_prep import runtime
+from lsqi_prep.build import build_table
+from lsqi_prep.check import run_checks
+from lsqi_prep.cli import main
+from lsqi_prep.dispersions.batch import build_set
+from lsqi_prep.dispersions.engines import ProcessEngine, SerialEngine
+from lsqi_prep.dispersions.tasks import Settings
+from lsqi_prep.errors import ManifestError
+from lsqi_prep.manifest import load_manifest
+from lsqi_prep.modeset import file_sha256
+from lsqi_prep.readers import read_file
+from lsqi_prep.samples import dispersed, nastran
+
+TIMES = (60.0, 75.0, 120.0, 125.0)
+SETTINGS = Settings(created_utc="2024-01-01T00:00:00Z", blas_threads=1)
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    d = tmp_path_factory.mktemp("dispersed")
+    dispersed.generate_dispersions(d, 3, times=TIMES)
+    return d
+
+
+@pytest.fixture(scope="module")
+def serial(sample, tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    summary = build_set(
+        load_manifest(sample / "manifest.yaml"), out, SerialEngine(), settings=SETTINGS
+    )
+    return out, summary
+
+
+def _manifest(tmp_path, text: str) -> Path:
+    p = tmp_path / "m.yaml"
+    p.write_text(text)
+    return p
+
+
+BASE = """format: lsqi-prep-manifest/1
+{dispersions}
+models:
+  - {{name: a, time: 0.0, source: "{source}"}}
+gridpoints: [101]
+"""
+
+
+# ------------------------------------------------------------------ manifest
+@pytest.mark.parametrize(
+    ("block", "ids", "nominal"),
+    [
+        ("dispersions: {ids: [3, 1, 2]}", (3, 1, 2), 3),
+        ("dispersions: {range: [1, 4]}", (1, 2, 3, 4), 1),
+        ("dispersions: {range: [1, 3], nominal: 0}", (0, 1, 2, 3), 0),
+        ("dispersions: {ids: [a, b], nominal: b}", ("b", "a"), "b"),
+    ],
+)
+def test_dispersion_ids(tmp_path, block, ids, nominal):
+    (tmp_path / "x.f06").write_text("")
+    man = load_manifest(_manifest(tmp_path, BASE.format(dispersions=block, source="x.f06")))
+    assert man.dispersions.ids == ids and man.dispersions.nominal == nominal
+
+
+def test_dispersion_id_file_and_templates(tmp_path):
+    (tmp_path / "ids.txt").write_text("# the set\n7\n 9  # a comment\n\n12\n")
+    for i in (7, 9):
+        (tmp_path / f"d{i:03d}.f06").write_text("")
+    block = "dispersions: {file: ids.txt, table: 'run-{dispersion:02d}.h5'}"
+    man = load_manifest(
+        _manifest(tmp_path, BASE.format(dispersions=block, source="d{dispersion:03d}.f06"))
+    )
+    assert man.dispersions.ids == (7, 9, 12)
+    assert man.dispersions.table_name(9) == "run-09.h5"
+    one = man.for_dispersion(9)
+    assert one.models[0].source == (tmp_path / "d009.f06").absolute()
+    assert one.dispersion == 9 and one.build_parameters()["dispersion"] == 9
+    with pytest.raises(
+        ManifestError,
+        match=r"m.yaml, line 4: models\[0\].source: expected an existing file, found no file at .*d012.f06",
+    ):
+        man.for_dispersion(12)
+    with pytest.raises(ManifestError, match="13 is not one of the set's ids"):
+        man.for_dispersion(13)
+
+
+@pytest.mark.parametrize(
+    ("block", "source", "message"),
+    [
+        (
+            "",
+            "d{dispersion}.f06",
+            r"line 4: models\[0\].source: 'd\{dispersion\}.f06' uses \{dispersion\}, but the manifest has no 'dispersions'",
+        ),
+        (
+            "dispersions: {ids: [1], range: [1, 2]}",
+            "x.f06",
+            r"line 2: dispersions: expected one of ids, range or file, found \['ids', 'range'\]",
+        ),
+        (
+            "dispersions: {range: [3, 1]}",
+            "x.f06",
+            r"line 2: dispersions.range: expected first <= last",
+        ),
+        ("dispersions: {ids: [1, 1]}", "x.f06", "dispersion id 1 given twice"),
+        (
+            "dispersions: {ids: [1, 'a b']}",
+            "x.f06",
+            r"dispersions.ids\[1\]: expected a dispersion id",
+        ),
+        ("dispersions: {ids: [a], other: 1}", "x.f06", "other"),
+        (
+            "dispersions: {ids: [a]}",
+            "d{dispersion:03d}.f06",
+            r"models\[0\].source: expected a path with \{dispersion\} .*'a'",
+        ),
+        (
+            "dispersions: {ids: [1, 2], table: same.h5}",
+            "x.f06",
+            "dispersions 1 and 2 both get table 'same.h5'",
+        ),
+        (
+            "dispersions: {ids: [1], table: ../up.h5}",
+            "x.f06",
+            "expected a relative name ending in .h5",
+        ),
+        ("dispersions: {ids: [1], gridpoints: some}", "x.f06", "expected 'joint' or 'each'"),
+    ],
+)
+def test_dispersion_errors(tmp_path, block, source, message):
+    (tmp_path / "x.f06").write_text("")
+    with pytest.raises(ManifestError, match=message):
+        load_manifest(_manifest(tmp_path, BASE.format(dispersions=block, source=source)))
+
+
+# ------------------------------------------------------------------ the batch
+def test_every_dispersion_built_and_indexed(sample, serial):
+    out, summary = serial
+    doc = json.loads((out / "index.json").read_text())
+    assert [e["id"] for e in doc["dispersions"]] == [0, 1, 2, 3]
+    assert doc["nominal"] == 0 and doc["summary"] == {"ok": 4, "failed": 0}
+    for e in doc["dispersions"]:
+        table = out / e["table"]
+        assert e["status"] == "ok" and e["message"] is None
+        assert e["table"] == f"d{e['id']:03d}.h5"
+        assert e["sha256"] == file_sha256(table)
+        want = {str((sample / f"d{e['id']:03d}" / f"t{int(t):03d}.f06").absolute()) for t in TIMES}
+        want |= {str((sample / f"t{int(t):03d}.bdf").absolute()) for t in TIMES}
+        assert set(e["inputs"]) == want
+        assert all(v == file_sha256(k) for k, v in e["inputs"].items())
+    # The dispersions differ (each is its own FEM) and each table says which one it is.
+    tables = runtime.load_set(out)
+    f = [tables[d].model("t060").frequencies_hz for d in tables.ids]
+    assert all(not np.array_equal(f[0], g) for g in f[1:])
+    with h5py.File(out / "d002.h5") as f:
+        assert json.loads(f.attrs["build_parameters"])["dispersion"] == 2
+
+
+def test_pool_gives_the_same_bytes(sample, serial, tmp_path):
+    out, _ = serial
+    engine = ProcessEngine(2)
+    try:
+        build_set(load_manifest(sample / "manifest.yaml"), tmp_path, engine, settings=SETTINGS)
+    finally:
+        engine.close()
+    for name in ["index.json"] + [f"d{i:03d}.h5" for i in range(4)]:
+        assert (tmp_path / name).read_bytes() == (out / name).read_bytes(), name
+
+
+def _datasets(path):
+    out = {}
+
+    def visit(name, obj):
+        if isinstance(obj, h5py.Dataset):
+            out[name] = obj[()].tobytes() if obj.shape != () else bytes(obj[()])
+        for k, v in obj.attrs.items():
+            out[f"{name}@{k}"] = np.asarray(v).tobytes()
+
+    with h5py.File(path, "r") as f:
+        for k, v in f.attrs.items():
+            out[f"@{k}"] = np.asarray(v).tobytes()
+        f.visititems(visit)
+    return out
+
+
+def test_the_same_as_building_the_dispersion_alone(sample, serial, tmp_path, monkeypatch):
+    """A hand-written manifest of dispersion 2 gives the same datasets, bit for bit, but for
+    the manifest's own text and digest (and its path and the dispersion id in the parameters)."""
+    out, _ = serial
+    text = (sample / "manifest.yaml").read_text()
+    # (a comment where the dispersions were, so the models keep their line numbers)
+    text = "\n".join(
+        "# one dispersion" if l.startswith("dispersions:") else l for l in text.splitlines()
+    )
+    text = text.replace("d{dispersion:03d}/", str(sample / "d002") + "/")
+    text = text.replace("geometry: t", f"geometry: {sample}/t")
+    single = tmp_path / "single.yaml"
+    single.write_text(text + "\n")
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1704067200")  # 2024-01-01T00:00:00Z
+    build_table(load_manifest(single), tmp_path / "alone.h5")
+    alone, batch = _datasets(tmp_path / "alone.h5"), _datasets(out / "d002.h5")
+    assert alone.keys() == batch.keys()
+    own = {"provenance/manifest_text", "provenance@manifest_sha256", "@build_parameters"}
+    differ = {k for k in alone if alone[k] != batch[k]}
+    assert differ == own
+    p_alone, p_batch = (json.loads(d["@build_parameters"]) for d in (alone, batch))
+    for p in (p_alone, p_batch):
+        for key in ("manifest", "manifest_sha256", "dispersion"):
+            p.pop(key, None)
+    assert p_alone == p_batch
+
+
+def test_a_broken_model_fails_its_dispersion_only(sample, tmp_path):
+    broken = tmp_path / "set"
+    shutil.copytree(sample, broken)
+    f06 = broken / "d002" / "t075.f06"
+    f06.write_text(f06.read_text()[:5000])
+    r = CliRunner().invoke(
+        main, ["build", str(broken / "manifest.yaml"), "-o", str(tmp_path / "out"), "-j", "1", "-q"]
+    )
+    assert r.exit_code == 1, r.output
+    doc = json.loads((tmp_path / "out" / "index.json").read_text())
+    status = {e["id"]: e["status"] for e in doc["dispersions"]}
+    assert status == {0: "ok", 1: "ok", 2: "failed", 3: "ok"}
+    e = doc["dispersions"][2]
+    assert "t075.f06" in e["message"] and e["sha256"] is None
+    assert not (tmp_path / "out" / "d002.h5").exists()
+    failed = [line for line in r.output.splitlines() if line.strip().startswith("failed:")]
+    assert len(failed) == 1 and failed[0].startswith("  failed: dispersion 2: ")
+    assert "3 ok" in r.output and "1 failed" in r.output
+
+
+def test_resume_keeps_what_is_unchanged(sample, serial, tmp_path):
+    work = tmp_path / "set"
+    shutil.copytree(sample, work)
+    out = tmp_path / "out"
+    man = load_manifest(work / "manifest.yaml")
+    build_set(man, out, SerialEngine(), settings=SETTINGS)
+    first = {i: (out / f"d{i:03d}.h5").read_bytes() for i in range(4)}
+    again = build_set(man, out, SerialEngine(), resume=True, settings=SETTINGS)
+    assert again.skipped == 4
+    # An input that changes (a dispersion refitted) is rebuilt; so is a table that was damaged.
+    src = work / "d001" / "t060.f06"
+    src.write_text(src.read_text().replace("DISPERSION 1", "DISPERSION 1 (rerun)"))
+    (out / "d003.h5").write_bytes(first[3][:-100])
+    third = build_set(man, out, SerialEngine(), resume=True, settings=SETTINGS)
+    assert [r.skipped for r in third.results] == [True, False, True, False]
+    assert (out / "d003.h5").read_bytes() == first[3]
+    r = CliRunner().invoke(
+        main, ["build", str(work / "manifest.yaml"), "-o", str(out), "--resume", "-j", "1", "-q"]
+    )
+    assert r.exit_code == 0 and "4 ok (4 kept from an earlier build)" in r.output
+    # Without --resume everything is built again, to the same bytes.
+    fourth = build_set(man, out, SerialEngine(), settings=SETTINGS)
+    assert fourth.skipped == 0 and (out / "d003.h5").read_bytes() == first[3]
+
+
+def _auto(sample, tmp_path, extra: str) -> Path:
+    text = (sample / "manifest.yaml").read_text()
+    text = text.replace("d{dispersion:03d}/", str(sample) + "/d{dispersion:03d}/")
+    text = text.replace("geometry: t", f"geometry: {sample}/t")
+    text = text.replace("table: ", extra + "table: ")
+    lines = [
+        "gridpoints: {method: auto, ranges: [[125, 155]], count: 14}"
+        if l.startswith("gridpoints:")
+        else l
+        for l in text.splitlines()
+    ]
+    p = tmp_path / "auto.yaml"
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+def test_joint_gridpoints_one_set_for_all(sample, tmp_path):
+    man = load_manifest(_auto(sample, tmp_path, ""))
+    s = build_set(man, tmp_path / "out", SerialEngine(), settings=SETTINGS)
+    g = s.gridpoints
+    assert g["selection"] == "joint" and g["over"] == [0, 1, 2, 3] and len(g["ids"]) == 14
+    assert set(g["cond"]) == {f"{d}/t{int(t):03d}" for d in range(4) for t in TIMES}
+    assert g["worst_cond"] == max(g["cond"].values())
+    index = json.loads((tmp_path / "out" / "index.json").read_text())
+    assert index["gridpoints"]["ids"] == g["ids"]
+    for d in range(4):
+        table = runtime.load(tmp_path / "out" / f"d{d:03d}.h5")
+        for name in table.models:
+            m = table.model(name)
+            assert m.point_ids.tolist() == sorted(g["ids"]) or set(m.point_ids.tolist()) == set(
+                g["ids"]
+            )
+            info = m.provenance["build_info"]
+            assert info["gridpoint_ids"] == g["ids"] and info["gridpoint_joint_over"] == [
+                0,
+                1,
+                2,
+                3,
+            ]
+
+
+def test_joint_gridpoints_over_a_sample_and_per_dispersion(sample, tmp_path):
+    man = load_manifest(_auto(sample, tmp_path, "sample: 1, "))
+    assert man.dispersions.selection_sample() == (0, 1)
+    s = build_set(man, tmp_path / "a", SerialEngine(), settings=SETTINGS)
+    assert s.gridpoints["over"] == [0, 1]
+    each = load_manifest(_auto(sample, tmp_path, "gridpoints: each, "))
+    s = build_set(each, tmp_path / "b", SerialEngine(), settings=SETTINGS)
+    assert s.gridpoints["selection"] == "each"
+    assert all(r.gridpoints is not None and r.gridpoints["cond"] for r in s.results)
+
+
+def test_runtime_opens_a_set(serial):
+    out, _ = serial
+    for s in (runtime.load_set(out), runtime.load(out / "index.json"), runtime.load(out)):
+        assert s.ids == [0, 1, 2, 3] and s.nominal == 0 and s.ok == [0, 1, 2, 3]
+        t = s.table(1)
+        assert t.models == ["t060", "t075", "t120", "t125"]
+        tr = t.transition("t060", "t075")
+        res = tr.apply(np.r_[0.01, np.zeros(9)], np.zeros(10))
+        assert res.diagnostics.potential_ratio <= 1 + 1e-9
+    with pytest.raises(Exception, match="no dispersion 9 in the set"):
+        s.table(9)
+
+
+def test_cli_single_table_refuses_batch_options(tmp_path):
+    root = Path(__file__).resolve().parents[1] / "sample_fems" / "manifest.yaml"
+    r = CliRunner().invoke(main, ["build", str(root), "-o", str(tmp_path / "t.h5"), "--jobs", "2"])
+    assert r.exit_code == 2 and "--jobs: only for a manifest with 'dispersions'" in r.output
+    assert not (tmp_path / "t.h5").exists()
+
+
+# ------------------------------------------------------------------ the check's view
+def test_check_view_spread_and_forecasts(sample):
+    report = run_checks(manifest=sample / "manifest.yaml")
+    codes = [f.code for f in report.findings]
+    spread = [f for f in report.findings if f.code == "MD001-spread"]
+    assert len(spread) == len(TIMES) * 10
+    assert all(0 < f.value < 0.05 for f in spread)  # mass +-5 %, stiffness +-3 %
+    assert codes.count("MD006-energy") == len(TIMES) - 1
+    assert "MD002-swapped" not in codes and "MD007-failed" not in codes
+    assert report.dispersions.dispersions == [1, 2, 3]
+
+
+def test_check_view_finds_a_swap_and_a_broken_dispersion(sample, tmp_path):
+    work = tmp_path / "set"
+    shutil.copytree(sample, work)
+    # Dispersion 1 at t075: two lateral modes' shapes exchanged (the order a different
+    # stiffness distribution can give), frequencies left ascending.
+    f06 = work / "d001" / "t075.f06"
+    ms = read_file(f06).sets[0]
+    order = np.arange(ms.n_modes)
+    order[[8, 9]] = [9, 8]
+    shapes = ms.shapes[:, order]
+    swapped = ms.replace(shapes=shapes, generalized_mass=ms.generalized_mass[order])
+    nastran.write_f06(swapped, f06, norm="max")
+    (work / "d003" / "t060.f06").unlink()
+    report = run_checks(manifest=work / "manifest.yaml")
+    swaps = [f for f in report.findings if f.code == "MD002-swapped"]
+    assert [(f.model, f.modes) for f in swaps] == [("1/t075", (9, 10))]
+    failed = [f for f in report.findings if f.code == "MD007-failed"]
+    assert len(failed) == 1 and failed[0].model == "3" and "t060.f06" in failed[0].message
+    assert report.exit_code() == 1
+    r = CliRunner().invoke(
+        main,
+        [
+            "check",
+            "--manifest",
+            str(work / "manifest.yaml"),
+            "--json",
+            "--plot",
+            str(tmp_path / "d.png"),
+        ],
+    )
+    doc = json.loads(r.output)
+    assert {"MD002-swapped", "MD007-failed"} <= {f["code"] for f in doc["findings"]}
+    assert (tmp_path / "d.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_samples_command_writes_a_seeded_set(tmp_path):
+    a, b = dispersed.dispersion(5), dispersed.dispersion(5)
+    assert a == b and a != dispersed.dispersion(6)
+    assert all(abs(v - 1) <= dispersed.MASS_SPREAD for v in a.mass.values())
+    assert all(abs(v - 1) <= dispersed.STIFFNESS_SPREAD for v in a.stiffness.values())
+    assert set(dispersed.dispersion(0).mass.values()) == {1.0}
+    r = CliRunner().invoke(
+        main, ["samples", "--dispersions", "1", str(tmp_path)], catch_exceptions=False
+    )
+    assert r.exit_code == 0
+    man = load_manifest(tmp_path / "manifest.yaml")
+    assert man.dispersions.ids == (0, 1) and len(man.for_dispersion(1).models) == 11
+    assert os.path.getsize(tmp_path / "dispersions.csv") > 0

@@ -1,0 +1,146 @@
+"""A dispersed build on a real Dask cluster: a scheduler and two workers on 127.0.0.1 (every
+port, the dashboards and the workers' HTTP too), started without the coordinator's
+SOURCE_DATE_EPOCH and thread settings, stopped at the end.  The tables must be the bytes the
+serial engine writes."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from lsqi_prep.cli import main
+from lsqi_prep.dispersions.batch import build_set
+from lsqi_prep.dispersions.engines import SerialEngine
+from lsqi_prep.dispersions.tasks import Settings
+from lsqi_prep.manifest import load_manifest
+from lsqi_prep.samples import dispersed
+
+distributed = pytest.importorskip("distributed")
+
+pytestmark = pytest.mark.slow
+START_TIMEOUT = 90.0
+DASK = str(Path(sys.executable).parent / "dask")
+
+
+def _clean_env() -> dict:
+    drop = ("SOURCE_DATE_EPOCH", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    return {k: v for k, v in os.environ.items() if k not in drop}
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    d = tmp_path_factory.mktemp("dask")
+    sched_file = d / "scheduler.json"
+    local = ["--dashboard-address", "127.0.0.1:0"]
+    procs, logs = [], []
+    env = _clean_env()
+
+    def log(name):
+        logs.append(open(d / name, "w"))
+        return logs[-1]
+
+    try:
+        procs.append(
+            subprocess.Popen(
+                [
+                    DASK,
+                    "scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    *local,
+                    "--scheduler-file",
+                    str(sched_file),
+                ],
+                env=env,
+                cwd=d,
+                stdout=subprocess.DEVNULL,
+                stderr=log("scheduler.log"),
+            )
+        )
+        deadline = time.monotonic() + START_TIMEOUT
+        while not sched_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert sched_file.is_file(), (d / "scheduler.log").read_text()
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        for i in range(2):
+            procs.append(
+                subprocess.Popen(
+                    [
+                        DASK,
+                        "worker",
+                        address,
+                        "--host",
+                        "127.0.0.1",
+                        *local,
+                        "--nthreads",
+                        "1",
+                        "--nworkers",
+                        "1",
+                        "--no-dashboard",
+                        "--death-timeout",
+                        "60",
+                    ],
+                    env=env,
+                    cwd=d,
+                    stdout=subprocess.DEVNULL,
+                    stderr=log(f"worker{i}.log"),
+                )
+            )
+        with distributed.Client(address, timeout=START_TIMEOUT) as client:
+            client.wait_for_workers(2, timeout=START_TIMEOUT)
+            hosts = [w["host"] for w in client.scheduler_info()["workers"].values()]
+        assert hosts == ["127.0.0.1", "127.0.0.1"]
+        yield address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=10)
+        for f in logs:
+            f.close()
+
+
+def test_dask_gives_the_serial_bytes(cluster, tmp_path):
+    dispersed.generate_dispersions(tmp_path / "set", 3, times=(60.0, 75.0, 120.0, 125.0))
+    # Relative paths: resolved by the coordinator before the tasks leave it.
+    os.chdir(tmp_path)
+    man = load_manifest(Path("set") / "manifest.yaml")
+    settings = Settings(created_utc="2024-01-01T00:00:00Z", blas_threads=1)
+    build_set(man, tmp_path / "serial", SerialEngine(), settings=settings)
+    r = CliRunner(env={"SOURCE_DATE_EPOCH": "1704067200", "OPENBLAS_NUM_THREADS": "1"}).invoke(
+        main, ["build", "set/manifest.yaml", "-o", "dask", "--scheduler", cluster]
+    )
+    assert r.exit_code == 0, r.output
+    assert "(dask, 2 workers): 4 ok" in r.output
+    for name in ["index.json"] + [f"d{i:03d}.h5" for i in range(4)]:
+        assert (tmp_path / "dask" / name).read_bytes() == (tmp_path / "serial" / name).read_bytes()
+
+
+def test_unreachable_scheduler_is_a_clean_error(tmp_path):
+    dispersed.generate_dispersions(tmp_path, 1, times=(60.0, 75.0, 120.0, 125.0))
+    r = CliRunner().invoke(
+        main,
+        [
+            "build",
+            str(tmp_path / "manifest.yaml"),
+            "-o",
+            str(tmp_path / "o"),
+            "--scheduler",
+            "tcp://127.0.0.1:9",
+        ],
+    )
+    assert r.exit_code == 2 and "cannot reach a Dask scheduler" in r.output
