@@ -225,6 +225,9 @@ def main() -> int:
             mod = _load_bench(name)
             if mod is not None:
                 _print_dict(f"{name} ({size} MB file):", mod.run(Path(tmp), size_mb=size))
+    mod = _load_bench("bench_dispersions")
+    if mod is not None:
+        _print_dict("bench_dispersions (a dispersed set, whole runs):", mod.run())
     mod = _load_bench("bench_select")
     if mod is not None:
         _print_dict(

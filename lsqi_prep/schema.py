@@ -11,6 +11,7 @@ that the committed documentation equals what :func:`render_docs` produces; regen
 from __future__ import annotations
 
 import dataclasses
+import functools
 import re
 from pathlib import Path
 
@@ -177,7 +178,8 @@ def parse_version(text: str) -> tuple[int, int, int]:
 
 
 def load_schema(path: str | Path | None = None) -> Schema:
-    """Load and check a table layout.
+    """Load and check a table layout (the default one is parsed once per process: every
+    table a long-lived worker writes or validates would otherwise parse it again).
 
     Parameters
     ----------
@@ -193,7 +195,17 @@ def load_schema(path: str | Path | None = None) -> Schema:
     TableError
         When the file is not a valid layout (the message names the file, the group and the key).
     """
-    path = Path(SCHEMA_PATH if path is None else path)
+    if path is None:
+        return _default_schema()
+    return _load_schema(Path(path))
+
+
+@functools.cache
+def _default_schema() -> Schema:
+    return _load_schema(Path(SCHEMA_PATH))
+
+
+def _load_schema(path: Path) -> Schema:
     try:
         raw = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (OSError, yaml.YAMLError) as exc:
