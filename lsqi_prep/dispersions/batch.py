@@ -185,13 +185,22 @@ def build_set(
 
     total = len(spec.ids)
     done = len(results)
-    for task, res in engine.map(build_dispersion, tasks()):
-        results[task.dispersion] = res
-        done += 1
-        if progress is not None:
-            what = "kept" if res.skipped else res.status
-            progress(done, total, f"dispersion {task.dispersion}: {what}")
-    ordered = [results[d] for d in spec.ids]
+    try:
+        for task, res in engine.map(build_dispersion, tasks()):
+            results[task.dispersion] = res
+            done += 1
+            if progress is not None:
+                what = "kept" if res.skipped else res.status
+                progress(done, total, f"dispersion {task.dispersion}: {what}")
+    finally:
+        # Interrupted or not, the index says what was built (--resume then keeps it).
+        stop = "not built: the build was interrupted"
+        ordered = [results.get(d, DispersionResult(d, "failed", message=stop)) for d in spec.ids]
+        path = _write(folder, man, spec, figures, digest, ordered)
+    return SetSummary(path, ordered, time.perf_counter() - t0, engine.name, engine.workers, figures)
+
+
+def _write(folder, man, spec, figures, digest, ordered) -> Path:
     doc = {
         "format": index.FORMAT,
         "manifest": str(man.path.absolute()),
@@ -205,8 +214,7 @@ def build_set(
             "failed": sum(r.status != "ok" for r in ordered),
         },
     }
-    path = index.write_index(folder, doc)
-    return SetSummary(path, ordered, time.perf_counter() - t0, engine.name, engine.workers, figures)
+    return index.write_index(folder, doc)
 
 
 def _entry(r: DispersionResult, spec, digest: str) -> dict:
