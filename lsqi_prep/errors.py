@@ -17,6 +17,14 @@ def listed(values: Iterable, limit: int = 8) -> str:
     return ", ".join(str(v) for v in values[:limit]) + more
 
 
+def shown(text: str, limit: int = 80) -> str:
+    """``text`` quoted for a message, cut after ``limit`` characters (a damaged file can hold
+    a line of megabytes): ``"'GRID    1 ...' (200000 characters)"``."""
+    if len(text) <= limit:
+        return repr(text)
+    return f"{text[:limit]!r}... ({len(text)} characters)"
+
+
 class LsqiError(Exception):
     """Base class of all lsqi-prep errors."""
 

@@ -151,7 +151,7 @@ def test_crlf_and_lf_read_the_same():
 def test_card_counter_columns_are_not_data(tmp_path):
     lines, _ = two_modes(np.random.default_rng(3))
     # A counter filling columns 73-80 sits right against the T3 field.
-    text = "\r\n".join(f"{ln:<72}{99999990 + i:8d}" for i, ln in enumerate(lines)) + "\r\n"
+    text = "\r\n".join(f"{ln:<72}{99999970 + i:8d}" for i, ln in enumerate(lines)) + "\r\n"
     path = tmp_path / "c.pch"
     path.write_bytes(text.encode())
     a = punch.read(path)[0]
@@ -263,11 +263,20 @@ def test_truncated_block_header_without_points():
 
 
 def test_truncated_last_line():
-    text = pch(header(1, 1.0) + [grid(1, 1, 2, 3), cont(4, 5, 6)]).getvalue()
+    lines = header(1, 1.0) + [grid(1, 1, 2, 3), cont(4, 5, 6)]
+    text = pch(lines, counter=False).getvalue()
     with pytest.raises(
         ReadError,
         match=r"line 9: point 1, R2 in columns 37-54: expected a "
         r"number, found a blank field \(the line has only 30 characters",
+    ):
+        punch.read(io.StringIO(text[:-43]))
+    # With a card counter, the counter is missing first.
+    text = pch(lines).getvalue()
+    with pytest.raises(
+        ReadError,
+        match=r"line 9: card counter \(columns 73-80\) expected 9 there \(one more than on "
+        r"line 8\), found a line of only 30 characters \(truncated\?\)",
     ):
         punch.read(io.StringIO(text[:-51]))
 
@@ -378,3 +387,169 @@ def test_parse_e18_words_fast_path_is_exact_and_refuses_other_layouts():
     np.testing.assert_array_equal(
         np.signbit(vals[: v.size][ok[: v.size]]), np.signbit(want[ok[: v.size]])
     )
+
+
+# ---------------------------------------------------------------------- damaged files
+def _numbered(lines, start=1, eol="\n"):
+    """Lines with the card counter in columns 73-80, counting from ``start``."""
+    return [f"{ln:<72}{start + i:8d}" for i, ln in enumerate(lines)]
+
+
+def _text(lines, eol="\n"):
+    return io.StringIO(eol.join(lines) + eol)
+
+
+def _three_modes():
+    lines = []
+    for mode in (1, 2, 3):
+        lines += header(mode, 10.0 * mode) + [grid(1, mode, 0, 0), cont(0, 0, 0)]
+        lines += [grid(2, 0, mode, 0), cont(0, 0, 0)]
+    return lines  # 11 lines per mode
+
+
+def test_deleted_header_line_is_a_counter_jump():
+    lines = _numbered(_three_modes())
+    del lines[14]  # mode 2's '$EIGENVECTOR': its block would be passed over
+    with pytest.raises(
+        ReadError,
+        match=r"<stream>, line 15: card counter \(columns 73-80\) jumps from 14 on line 14 "
+        r"to 16, expected 15: 1 card\(s\) missing or out of order \(a cut or edited file\?\)",
+    ):
+        punch.read(_text(lines))
+
+
+def test_repeated_and_swapped_lines_are_refused_by_the_counter():
+    lines = _numbered(_three_modes())
+    twice = lines[:20] + lines[19:]
+    with pytest.raises(
+        ReadError, match=r"line 21: card counter .* goes from 20 on line 20 to 20, expected 21"
+    ):
+        punch.read(_text(twice))
+    # Two grid lines swapped: each would take the other's rotations, with no other sign.
+    swapped = list(lines)
+    swapped[7], swapped[9] = swapped[9], swapped[7]
+    with pytest.raises(ReadError, match=r"line 8: card counter .* jumps from 7 on line 7 to 10"):
+        punch.read(_text(swapped))
+
+
+def test_counter_checked_across_pieces(monkeypatch):
+    lines = _numbered(_three_modes())
+    monkeypatch.setattr(punch, "_CHUNK_BYTES", 300)
+    assert punch.read(_text(lines))[0].n_modes == 3
+    for k in range(1, len(lines) - 1):  # a line lost anywhere, whichever piece it ends
+        with pytest.raises(ReadError, match=rf"line {k + 1}: card counter .* jumps from {k} "):
+            punch.read(_text(lines[:k] + lines[k + 1 :]))
+
+
+def test_start_of_file_missing():
+    lines = _numbered(_three_modes())
+    with pytest.raises(
+        ReadError,
+        match=r"line 1: card counter \(columns 73-80\) is 2 on the first line, expected 1 "
+        r"\(or a '\$TITLE' line there\)",
+    ):
+        punch.read(_text(lines[1:]))
+    # A file that starts at a block (split from a larger one) reads, whatever its counter.
+    assert punch.read(_text(lines[11:]))[0].mode_ids.tolist() == [2, 3]
+
+
+def test_counter_restarts_on_title_blank_lines_and_overflow():
+    a, b = _numbered(_three_modes()[:22]), _numbered(_three_modes()[22:])
+    assert punch.read(_text(a + b))[0].mode_ids.tolist() == [1, 2, 3]  # files appended
+    blanks = a[:5] + [""] + a[5:] + ["   "]
+    assert punch.read(_text(blanks))[0].n_modes == 2
+    stars = a[:16] + [a[16][:72] + "********"] + [ln[:72] + "********" for ln in a[17:]]
+    assert punch.read(_text(stars))[0].n_modes == 2
+    restart = a[:3] + [a[3][:72] + f"{1:8d}"] + _numbered([ln[:72] for ln in a[4:]], start=2)
+    with pytest.raises(ReadError, match=r"line 4: card counter .* goes from 3 on line 3 to 1"):
+        punch.read(_text(restart))  # a restart must be at a '$TITLE' line
+    with pytest.raises(
+        ReadError, match=r"line 6: card counter .* expected 6 there .*found a line "
+    ):
+        punch.read(_text(a[:5] + [a[5][:72]] + a[6:]))  # every line has one
+
+
+def test_unreadable_counter_is_named():
+    lines = _numbered(_three_modes())
+    lines[4] = lines[4][:75] + "x" + lines[4][76:]
+    with pytest.raises(
+        ReadError,
+        match=r"line 5: card counter \(columns 73-80\) expected 5 \(one more than "
+        r"on line 4\), found '   x   5'",
+    ):
+        punch.read(_text(lines))
+
+
+def test_without_counter_a_header_without_output_type_is_refused():
+    lines = _three_modes()
+    del lines[14]  # mode 2's '$EIGENVECTOR'
+    with pytest.raises(
+        ReadError,
+        match=r"line 18: the header at line 12 \(\$TITLE, \$SUBTITLE, \$LABEL, \$REAL OUTPUT, "
+        r"\$SUBCASE ID, \$EIGENVALUE\) names no output: expected a line such as "
+        r"'\$EIGENVECTOR'",
+    ):
+        punch.read(_text(lines))
+    lines = _three_modes()
+    lines[14] = "$" + lines[14]
+    with pytest.raises(
+        ReadError,
+        match=r"line 15: expected a line naming the output .* after '\$LABEL', found "
+        r"'\$\$EIGENVECTOR'",
+    ):
+        punch.read(_text(lines))
+
+
+def test_without_counter_a_missing_subcase_line_is_refused():
+    lines = _three_modes()
+    del lines[16]  # mode 2's '$SUBCASE ID': mode 2 would land in a subcase of its own
+    with pytest.raises(
+        ReadError,
+        match=r"line 12: the header of mode 2 has no '\$SUBCASE ID' line, but the header at "
+        r"line 1 has one \(subcase 1\)",
+    ):
+        punch.read(_text(lines))
+    # A file with none at all is one subcase without a number.
+    lines = [ln for ln in _three_modes() if not ln.startswith("$SUBCASE")]
+    assert [s.subcase for s in punch.read(_text(lines))] == [None]
+
+
+def test_without_counter_a_field_cut_short_is_refused():
+    lines = _three_modes()
+    text = _text(lines).getvalue()
+    cut = text[: text.rindex("E+00")] + "E+0"  # '0.000000E+0': Fortran would read it
+    with pytest.raises(
+        ReadError,
+        match=r"line 33: point 2, R3 in columns 55-72: expected a number, found '0.000000E\+0' "
+        r"\(the line has only 71 characters: truncated\?\)",
+    ):
+        punch.read(io.StringIO(cut))
+
+
+def test_real_punch_with_a_deleted_line_is_refused(tmp_path):
+    lines = MODAL.read_bytes().splitlines(keepends=True)
+    k = next(i for i, ln in enumerate(lines) if ln.startswith(b"$EIGENVECTOR") and i > 10)
+    damaged = tmp_path / "modal.pch"
+    damaged.write_bytes(b"".join(lines[:k] + lines[k + 1 :]))
+    with pytest.raises(ReadError, match=rf"modal\.pch, line {k + 1}: card counter .* jumps"):
+        punch.read(damaged)
+
+
+def test_long_line_is_cut_in_the_message():
+    lines = _three_modes()
+    lines[8] = lines[8][:30] + "7" * 300_000 + lines[8][30:]
+    with pytest.raises(ReadError, match=r"line 9: .*\.\.\. \(300072 characters\)"):
+        punch.read(_text(lines))
+
+
+def test_file_ending_inside_a_line_is_refused():
+    lines = _numbered(_three_modes())
+    # Cut after the text of a line, before its line break: every remaining line looks whole,
+    # and with one mode left nothing else would show that points are missing.
+    with pytest.raises(
+        ReadError,
+        match=r"line 9: the file ends in this mode-shape line, without a line break: expected "
+        r"every line to end with one",
+    ):
+        punch.read(io.StringIO("\n".join(lines[:9])))
+    assert punch.read(io.StringIO("\n".join(lines[:9]) + "\n"))[0].n_modes == 1

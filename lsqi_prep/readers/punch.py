@@ -49,13 +49,17 @@ import traceback
 
 import numpy as np
 
-from ..errors import ReadError, SelectionError, listed
+from ..errors import ReadError, SelectionError, listed, shown
 from ..modeset import ModeSet, Provenance
 from . import register
 from ._fortran import FortranFloatError, parse_char_matrix, parse_e18_words, parse_float
 
 #: Columns that hold data; 73-80 are the card counter.
 _DATA_COLS = 72
+_COUNTER_END = 80
+#: One more in column 80: the top byte of a counter's little-endian word.
+_COUNTER_STEP = np.uint64(1 << 56)
+_POW8 = 10 ** np.arange(7, -1, -1, dtype=np.int64)
 #: Value fields (0-based half-open column ranges) and their names on the two lines of a grid.
 _FIELD_START = 18
 _FIELD_W = 18
@@ -100,6 +104,8 @@ _DATATYPES = (
     "GRID POINT FORCE BALANCE",
     "ELEMENT STRAIN ENERGIES",
 )
+# What a line naming the output can hold: Nastran writes upper case labels.
+_LABEL_TEXT = re.compile(r"[A-Z][A-Z0-9 ()/,.=:'*+-]*")
 _COMPLEX = {"REAL-IMAGINARY OUTPUT": "real-imaginary", "MAGNITUDE-PHASE OUTPUT": "magnitude-phase"}
 
 
@@ -139,9 +145,16 @@ class _Parser:
         self.hdr = _Header()
         self.segments: list[_Segment] = []
         self.modal = np.zeros(0, dtype=bool)
+        self.typeless: dict[int, list[str]] = {}  # segments whose header names no output
         self.cur = -1  # segment the next data line belongs to
         self.acc: list[tuple] = []  # per piece: (segment, point, type code, line, values)
         self.after: str | None = None
+        # Card counter (columns 73-80): None until line 1 says whether the file has one, then
+        # False (none) or True; ``count`` is (line, value) of the last counted line (value
+        # None after an overflowed counter).
+        self.counter: bool | None = None
+        self.cut: int | None = None  # a mode-shape line the file ends in, with no line break
+        self.count: tuple[int, int | None] | None = None
 
     def error(self, message: str, line: int | None = None) -> ReadError:
         return ReadError(message, path=self.name, line=line)
@@ -152,7 +165,8 @@ class _Parser:
         self.after = after
         if not len(b):
             return
-        if b[-1] != _LF:
+        unterminated = b[-1] != _LF  # only the end of the file can be
+        if unterminated:
             b = memoryview(bytes(b) + b"\n")
         arr = np.frombuffer(b, dtype=np.uint8)
         ends = _line_ends(arr)
@@ -175,10 +189,119 @@ class _Parser:
         cand = np.flatnonzero((c0 == _SP) & (((w[:, 1] >> _U8) & _BYTE) == _SP))
         kind[cand[np.all(m[cand] == _SP, axis=1)]] = _K_BLANK
 
-        ctx = _Piece(b, starts, ends, lengths, m, kind, self.line0, flat, stride)
+        ctx = _Piece(b, starts, ends, lengths, m, kind, self.line0, flat, stride, flat is arr)
+        if self.counter is not False:
+            self._counters(ctx, arr)
         seg = self._headers(ctx)
-        self._data(ctx, seg)
+        self._data(ctx, seg, unterminated)
         self.line0 += n
+
+    # ------------------------------------------------------------------ card counter
+    def _counters(self, p: _Piece, arr: np.ndarray) -> None:
+        """Check that the card counter (columns 73-80) goes up by one from line to line.
+
+        Nastran numbers every punched card; a file whose first line has a counter must have
+        one on every line (entirely blank lines aside), each one more than the line before, or
+        restarting at 1 on a ``$TITLE`` line (punch files written one after the other).  A
+        jump means lines were lost (a cut or edited file), which the blocks alone may not
+        show.  Most steps change the last column only; the others are converted and checked.
+        The line after the piece is checked too, so that a lost line is reported before what
+        its loss does to the header above it.
+        """
+        n = p.kind.size
+        if p.uniform and p.lengths[0] >= _COUNTER_END:  # lines of one length: a strided view
+            w = np.array(
+                np.ndarray((n,), "<u8", buffer=arr, offset=_DATA_COLS, strides=(p.stride,))
+            )
+            rows = np.arange(n)
+        else:
+            has = p.lengths >= _COUNTER_END
+            blank = ~has & (p.kind == _K_BLANK)
+            blank[blank] = [not p.text(int(i)).strip() for i in np.flatnonzero(blank)]
+            rows = np.flatnonzero(~blank)  # every line but the entirely blank ones counts
+            w = np.zeros(rows.size, dtype=np.uint64)
+            ok = has[rows]
+            if ok.any():
+                slide = np.ndarray((arr.size - 7,), "<u8", buffer=arr, strides=(1,))
+                w[ok] = slide[p.starts[rows[ok]] + _DATA_COLS]
+        texts = {}  # counted line -> its text, for the few lines looked at
+        after = self.after
+        if after is not None and after.strip():
+            field = after[_DATA_COLS:_COUNTER_END].encode("latin-1", "replace").ljust(8, b"\0")
+            w = np.append(w, np.frombuffer(field, "<u8"))
+            rows = np.append(rows, n)
+            texts[w.size - 1] = after
+        if not rows.size:
+            return
+
+        def text(k: int) -> str:
+            if k not in texts:
+                texts[k] = p.text(int(rows[k]))
+            return texts[k]
+
+        if self.counter is None:
+            value, ok, _ = _counter_values(w[:1])
+            self.counter = bool(ok[0]) and rows[0] == 0
+            if not self.counter:
+                return
+            if value[0] != 1 and not _is_title(text(0)):
+                raise self.error(
+                    f"card counter (columns 73-80) is {value[0]} on the first line, expected 1 "
+                    f"(or a '$TITLE' line there): the start of the file is missing?",
+                    1,
+                )
+            self.count = (1, int(value[0]))
+            first = 1
+        else:
+            first = 0
+        steps = np.flatnonzero(w[1:] - w[:-1] != _COUNTER_STEP) + 1
+        check = np.concatenate(([0], steps)) if first == 0 else steps
+        if check.size:
+            value, ok, star = _counter_values(w[check])
+            prev = np.maximum(check - 1, 0)
+            pvalue, pok, pstar = _counter_values(w[prev])
+            known = np.where(check > 0, ~pstar & pok, self.count[1] is not None)
+            pv = np.where(check > 0, pvalue, self.count[1] or 0)
+            bad = ~star & (~ok | known & (value != pv + 1))
+            for k in np.flatnonzero(bad).tolist():
+                c = int(check[k])
+                if ok[k] and value[k] == 1 and _is_title(text(c)):
+                    continue  # a punch file appended to another one
+                raise self._counter_error(
+                    text(c),
+                    p.line0 + int(rows[c]) + 1,
+                    int(value[k]) if ok[k] else None,
+                    int(pv[k]),
+                    p.line0 + int(rows[c - 1]) + 1 if c > 0 else self.count[0],
+                )
+        last = w.size - 1 - (after is not None and after.strip() != "")
+        if last >= 0:
+            value, ok, star = _counter_values(w[last : last + 1])
+            self.count = (p.line0 + int(rows[last]) + 1, None if star[0] else int(value[0]))
+
+    def _counter_error(self, text: str, line: int, value, before: int, before_line: int):
+        expected = before + 1
+        if value is None and len(text) < _COUNTER_END:
+            what = (
+                f"expected {expected} there (one more than on line {before_line}), found a "
+                f"line of only {len(text)} characters (truncated?)"
+            )
+        elif value is None:
+            what = (
+                f"expected {expected} (one more than on line {before_line}), found "
+                f"{text[_DATA_COLS:_COUNTER_END]!r}"
+            )
+        elif value > expected:
+            what = (
+                f"jumps from {before} on line {before_line} to {value}, expected {expected}: "
+                f"{value - expected} card(s) missing or out of order (a cut or edited file?)"
+            )
+        else:
+            what = (
+                f"goes from {before} on line {before_line} to {value}, expected {expected}: "
+                "cards repeated or out of order (an edited file?)"
+            )
+        return self.error(f"card counter (columns 73-80) {what}", line)
 
     def _headers(self, p: _Piece) -> np.ndarray:
         """Interpret the header runs of a piece; the segment of every line of it."""
@@ -231,7 +354,7 @@ class _Parser:
             elif key.startswith("SUBCASE ID"):
                 mt = _SUBCASE.match(s)
                 if mt is None:
-                    raise self.error(f"expected '$SUBCASE ID = <integer>', found {s!r}", ln)
+                    raise self.error(f"expected '$SUBCASE ID = <integer>', found {shown(s)}", ln)
                 h.subcase, said = int(mt.group(1)), True
             elif key.startswith("EIGENVALUE"):
                 h.eig, said = (ln, s), True
@@ -240,12 +363,20 @@ class _Parser:
             elif key.startswith(("ELEMENT ID", "ELEMENT TYPE", "FREQUENCY", "TIME", "PUNCHED")):
                 said = True
             elif h.datatype is None and (h.after_label or key.startswith(_DATATYPES)):
+                if not _LABEL_TEXT.fullmatch(s[1:].lstrip()):
+                    raise self.error(
+                        "expected a line naming the output (such as '$EIGENVECTOR' or "
+                        f"'$DISPLACEMENTS') after '$LABEL', found {shown(s)}",
+                        ln,
+                    )
                 h.datatype, said = key, True
         if not said:
             return  # a comment run: the data after it continue the current segment
         self._close(lines[0])
         self.segments.append(self._segment(lines[0][0]))
         self.cur = len(self.segments) - 1
+        if self.hdr.datatype is None:
+            self.typeless[self.cur] = [text for _, text in lines]
 
     def _segment(self, line: int) -> _Segment:
         h = self.hdr
@@ -256,8 +387,9 @@ class _Parser:
             ln, s = h.sort2
             if eigvec or h.eig is not None or not re.search("FREQUENCY|TIME", s.upper()):
                 raise self.error(
-                    f"SORT2 output ({s.strip()!r}) is not supported: expected SORT1 blocks, one "
-                    "per mode with '$EIGENVALUE = ... MODE = n' (request DISP(PUNCH,SORT1))",
+                    f"SORT2 output ({shown(s.strip())}) is not supported: expected SORT1 "
+                    "blocks, one per mode with '$EIGENVALUE = ... MODE = n' (request "
+                    "DISP(PUNCH,SORT1))",
                     ln,
                 )
         modal = vector and (eigvec or h.eig is not None)
@@ -266,7 +398,7 @@ class _Parser:
         if h.output == "complex":
             ln, s = h.output_line
             raise self.error(
-                f"complex eigenvectors ({s.strip()!r}) are not supported: expected "
+                f"complex eigenvectors ({shown(s.strip())}) are not supported: expected "
                 "'$REAL OUTPUT' (real modes, e.g. SOL 103); complex modes (SOL 107/110) cannot "
                 "be read as a real mode set",
                 ln,
@@ -285,13 +417,13 @@ class _Parser:
         mt = _EIG.match(s)
         if mt is None:
             raise self.error(
-                f"expected '$EIGENVALUE = <real>  MODE = <integer>', found {s.strip()!r}", ln
+                f"expected '$EIGENVALUE = <real>  MODE = <integer>', found {shown(s.strip())}", ln
             )
         try:
             eig = parse_float(mt.group(1))
         except FortranFloatError:
             raise self.error(
-                f"eigenvalue: expected a real number, found {mt.group(1)!r}", ln
+                f"eigenvalue: expected a real number, found {shown(mt.group(1))}", ln
             ) from None
         return _Segment(True, dt, line, h.subcase, int(mt.group(2)), eig)
 
@@ -301,15 +433,31 @@ class _Parser:
             return
         s = self.segments[self.cur]
         if s.modal and not s.has_data:
-            what = "end of file" if found is None else repr(found[1].rstrip())
+            what = "end of file" if found is None else shown(found[1].rstrip())
             raise self.error(
                 f"truncated block: the header of mode {s.mode} (line {s.line}) is followed by "
                 f"no point lines; expected '<point id>  G  <T1> <T2> <T3>' lines, found {what}",
                 None if found is None else found[0],
             )
 
+    def _same_header_lines(self) -> None:
+        """Refuse mode blocks with a ``$SUBCASE ID`` line beside blocks without one: Nastran
+        writes it in every block or in none, so one missing is a deleted line, and its mode
+        would be read into another subcase."""
+        modal = [s for s in self.segments if s.modal]
+        with_id = [s for s in modal if s.subcase is not None]
+        if not with_id or len(with_id) == len(modal):
+            return
+        lone = next(s for s in modal if s.subcase is None)
+        raise self.error(
+            f"the header of mode {lone.mode} has no '$SUBCASE ID' line, but the header at line "
+            f"{with_id[0].line} has one (subcase {with_id[0].subcase}): expected one in every "
+            "mode's header or in none (header lines deleted?)",
+            lone.line,
+        )
+
     # ------------------------------------------------------------------ data lines
-    def _data(self, p: _Piece, seg: np.ndarray) -> None:
+    def _data(self, p: _Piece, seg: np.ndarray, unterminated: bool) -> None:
         kind = p.kind
         n = kind.size
         data = (kind == _K_POINT) | (kind == _K_CONT)
@@ -317,9 +465,24 @@ class _Parser:
         if before.size:
             i = int(before[0])
             raise self.error(
-                f"expected a '$TITLE' header line before the data, found {p.text(i)!r}",
+                f"expected a '$TITLE' header line before the data, found {shown(p.text(i))}",
                 p.line0 + i + 1,
             )
+        if self.typeless:
+            hit = np.flatnonzero(data & np.isin(seg, list(self.typeless)))
+            if hit.size:
+                i = int(hit[0])
+                g = int(seg[i])
+                s = self.segments[g]
+                heads = ", ".join(
+                    "$" + t[1:_DATA_COLS].split("=", 1)[0].strip() for t in self.typeless[g]
+                )
+                raise self.error(
+                    f"the header at line {s.line} ({heads}) names no output: expected a line "
+                    "such as '$EIGENVECTOR' or '$DISPLACEMENTS' after '$LABEL' before the data "
+                    "lines (header lines deleted?)",
+                    p.line0 + i + 1,
+                )
         modal = np.zeros(n, dtype=bool)
         if self.modal.size:
             modal[data] = self.modal[seg[data]]
@@ -340,6 +503,9 @@ class _Parser:
                 f"found a '-CONT-' line after {prev}; expected it after a point line",
                 p.line0 + i + 1,
             )
+        self._line_lengths(p, modal)
+        if unterminated and modal[-1]:
+            self.cut = p.line0 + n  # refused once nothing more particular is found
         rows = np.flatnonzero(modal & (kind == _K_POINT))
         if rows.size == 0:
             return
@@ -353,9 +519,9 @@ class _Parser:
             t = _TYPES[code[k]]
             if ncont[k] == 0:
                 if i + 1 < n:
-                    found = repr(p.text(i + 1))
+                    found = shown(p.text(i + 1))
                 else:
-                    found = "end of file" if self.after is None else repr(self.after)
+                    found = "end of file" if self.after is None else shown(self.after)
                 raise self.error(
                     f"missing '-CONT-' line: expected R1 R2 R3 of grid point {pid[k]} on the "
                     f"next line, found {found}",
@@ -394,10 +560,35 @@ class _Parser:
                 i = int(rows[k]) + 1
             raise self.error(
                 f"point {pid[k]} is of type {_TYPES[code[k]]}: expected one value (T1), found "
-                f"others in {p.text(i)!r}",
+                f"others in {shown(p.text(i))}",
                 p.line0 + i + 1,
             )
         self.acc.append((segs, pid, code, p.line0 + rows + 1, vals))
+
+    def _line_lengths(self, p: _Piece, modal: np.ndarray) -> None:
+        """Refuse mode-shape lines with text past column 80 (a punched card has 80)."""
+        if p.uniform:
+            width = int(p.lengths[0]) - _COUNTER_END
+            if width <= 0:
+                return
+            past = np.ndarray(
+                (p.kind.size, width),
+                np.uint8,
+                buffer=p.flat,
+                offset=_COUNTER_END,
+                strides=(p.stride, 1),
+            )
+            long = np.flatnonzero(modal & np.any(past != _SP, axis=1)).tolist()
+        else:
+            long = np.flatnonzero(p.lengths > _COUNTER_END)
+            long = [i for i in long[modal[long]].tolist() if p.text(i)[_COUNTER_END:].strip()]
+        if long:
+            text = p.text(long[0])
+            raise self.error(
+                f"expected at most 80 columns (72 of data and the card counter), found "
+                f"{len(text)} characters: {shown(text, 100)} (a damaged line?)",
+                p.line0 + long[0] + 1,
+            )
 
     def _ids(self, p: _Piece, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Point ids (columns 1-10) and type codes (column 18) of point lines."""
@@ -440,7 +631,7 @@ class _Parser:
                 what = f"columns 11-17: expected blanks, found {text[10:17]!r}"
             else:
                 what = f"column 18: expected point type G, S or E, found {text[17:18]!r}"
-            raise self.error(f"{what} (line {text!r})", p.line0 + i + 1)
+            raise self.error(f"{what} (line {shown(text)})", p.line0 + i + 1)
         return pid, code
 
     def _values(self, p: _Piece, rows, pid, code, which: int, vals, ok) -> np.ndarray:
@@ -464,6 +655,13 @@ class _Parser:
         missing = np.flatnonzero(blank & need)
         if missing.size:
             raise self._field_error(p, rows, pid, which, int(bad[missing[0]]), "a blank field")
+        # A field the line ends inside was cut (Nastran's fields are right-aligned, so a line
+        # without its trailing blanks still ends where its last field does).
+        cut = ~blank & (p.lengths[rows[bad // 3]] < _FIELD_START + (bad % 3 + 1) * _FIELD_W)
+        if cut.any():
+            k = int(np.flatnonzero(cut)[0])
+            text = f[k].tobytes().decode("latin-1").strip()
+            raise self._field_error(p, rows, pid, which, int(bad[k]), shown(text))
         flat = out.reshape(-1)
         flat[bad[blank]] = 0.0
         take = np.flatnonzero(~blank)
@@ -471,7 +669,7 @@ class _Parser:
             flat[bad[take]] = parse_char_matrix(f[take])
         except FortranFloatError as e:
             j = int(bad[take[e.index]])
-            raise self._field_error(p, rows, pid, which, j, repr(e.text)) from None
+            raise self._field_error(p, rows, pid, which, j, shown(e.text)) from None
         return out
 
     def _field_error(self, p, rows, pid, which, j, found) -> ReadError:
@@ -504,6 +702,13 @@ class _Parser:
     # ------------------------------------------------------------------ assembly
     def finish(self, prov: Provenance) -> list[ModeSet]:
         self._close(None)
+        self._same_header_lines()
+        if self.cut is not None:
+            raise self.error(
+                "the file ends in this mode-shape line, without a line break: expected every "
+                "line to end with one, as Nastran writes them (the file was cut short?)",
+                self.cut,
+            )
         modes: dict[tuple, dict] = {}
         for sid, s in enumerate(self.segments):
             if not s.modal:
@@ -643,6 +848,22 @@ class _Parser:
         )
 
 
+def _counter_values(words: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Card counters given as 8-byte words (columns 73-80): their values, where each is a
+    right-aligned integer, and where it overflowed (eight asterisks)."""
+    b = np.ascontiguousarray(words, dtype="<u8").view(np.uint8).reshape(-1, 8)
+    d = b - np.uint8(ord("0"))  # wraps below '0', so "is a digit" is d <= 9
+    dig = d <= 9
+    lead = np.cumsum(dig, axis=1) == 0  # the columns before the first digit
+    ok = dig[:, -1] & np.all(dig | lead & (b == _SP), axis=1)
+    value = np.where(dig, d, 0).astype(np.int64) @ _POW8
+    return value, ok, np.all(b == ord("*"), axis=1)
+
+
+def _is_title(text: str) -> bool:
+    return text[:1] == "$" and text[1:].lstrip().upper().startswith("TITLE")
+
+
 def _fill(shapes: np.ndarray, cols: list, mask: np.ndarray, per_point: np.ndarray) -> None:
     """Write each mode's (points, 6) values (rows ``idx`` of them, in order) into its column
     of ``shapes``, the DOFs of ``mask``; a band of points at a time: each mode's band is
@@ -677,6 +898,7 @@ class _Piece:
     line0: int
     flat: np.ndarray  # the 1-d array ``m`` lies in, row ``i`` at ``i * stride``
     stride: int
+    uniform: bool  # lines of one length: ``m`` is a view of the text
 
     def text(self, i: int) -> str:
         return bytes(self.b[self.starts[i] : self.ends[i]]).decode("latin-1")
