@@ -4,7 +4,9 @@ import io
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
+from lsqi_prep.cli import main
 from lsqi_prep.errors import ReadError, SelectionError
 from lsqi_prep.modeset import ModeSet
 from lsqi_prep.readers import read, read_all
@@ -101,7 +103,7 @@ def test_points_filter_keeps_only_those_points():
             r"line 2: field 't1': expected a number, found 'abc'",
         ),
         ("mode,eigenvalue,point,t1\n1,4.0,10\n", r"line 2: expected 4 fields"),
-        ("mode,eigenvalue,pnt,t1\n", r"line 1: header: unknown column\(s\) \['pnt'\]"),
+        ("mode,eigenvalue,pnt,t1\n", r"line 1: header: unknown column\(s\) .pnt.;"),
         ("mode,eigenvalue,t1\n", r"missing required column\(s\) \['point'\]"),
         (
             "mode,eigenvalue,point,t1\n1,4.0,10,1\n1,5.0,11,1\n",
@@ -120,3 +122,81 @@ def test_points_filter_keeps_only_those_points():
 def test_errors_name_the_line(text, match):
     with pytest.raises(ReadError, match=match):
         read(io.StringIO(text), format="csv")
+
+
+# ---------------------------------------------------------------------- damaged files
+def _written(tmp_path, rng, name="m.csv"):
+    path = tmp_path / name
+    write(_random_set(rng), path)
+    return path
+
+
+def test_writer_counts_rows_and_a_file_cut_at_a_row_boundary_is_refused(tmp_path, rng):
+    path = _written(tmp_path, rng)
+    lines = path.read_text().splitlines(keepends=True)
+    assert lines[2] == "# rows: 40\n"  # 8 points x 5 modes
+    cut = tmp_path / "cut.csv"
+    cut.write_text("".join(lines[:-8]))  # the last mode's rows gone: still a valid-looking file
+    with pytest.raises(
+        ReadError,
+        match=r"cut\.csv, line 36: expected 40 data rows \(as '# rows:' on line 3 says\), "
+        r"found 32: rows were lost or added",
+    ):
+        read(cut)
+    # Without the count, a cut at a row boundary cannot be seen: the file reads (4 modes).
+    cut.write_text("".join(lines[:2] + lines[3:-8]))
+    assert read(cut).n_modes == 4
+
+
+def test_row_count_must_be_a_number(tmp_path, rng):
+    path = _written(tmp_path, rng)
+    path.write_text(path.read_text().replace("# rows: 40", "# rows: forty"))
+    with pytest.raises(ReadError, match=r"line 3: '# rows:' expected the number of data rows"):
+        read(path)
+
+
+def test_non_utf8_byte_names_file_line_and_column(tmp_path):
+    path = tmp_path / "latin.csv"
+    path.write_bytes(b"mode,eigenvalue,point,t1\n1,4.0,10,1\n1,4.0,1\xe91,2\n")
+    with pytest.raises(
+        ReadError,
+        match=r"latin\.csv, line 3: column 8: byte 0xe9 is not UTF-8 text",
+    ):
+        read(path)
+    r = CliRunner().invoke(main, ["inspect", str(path)])
+    assert r.exit_code == 2 and "line 3: column 8: byte 0xe9" in r.output
+    assert "Traceback" not in r.output
+
+
+def test_utf8_comments_are_text(tmp_path):
+    path = tmp_path / "utf8.csv"
+    path.write_text("# modèle été\nmode,eigenvalue,point,t1\n1,4.0,10,1\n", encoding="utf-8")
+    assert read(path).n_modes == 1
+
+
+def test_field_over_the_csv_field_limit_is_a_clear_error(tmp_path):
+    path = tmp_path / "long.csv"
+    path.write_text("mode,eigenvalue,point,t1\n1,4.0,10,1\n1,4.0,11," + "9" * 200_000 + "\n")
+    with pytest.raises(
+        ReadError, match=r"long\.csv, line 3: not CSV text: a field holds more than 131072"
+    ):
+        read(path)
+    r = CliRunner().invoke(main, ["inspect", str(path)])
+    assert r.exit_code == 2 and "a field holds more than" in r.output
+
+
+def test_long_texts_are_cut_in_messages():
+    text = "mode,eigenvalue,point,t1\n1,4.0," + "1" * 5000 + ",1\n"
+    with pytest.raises(
+        ReadError, match=r"expected an integer, found '1{80}'\.\.\. \(5000 characters\)"
+    ):
+        read(io.StringIO(text))
+
+
+def test_quoted_field_with_a_line_break_keeps_line_numbers():
+    text = 'mode,eigenvalue,point,t1\n1,4.0,10,"1\n2"\n1,4.0,11,x\n'
+    with pytest.raises(ReadError, match=r"line 2: field 't1': expected a number, found '1\\n2'"):
+        read(io.StringIO(text))
+    text = 'mode,eigenvalue,point,t1\n1,4.0,10,"1"\n1,"4.0",11,x\n'
+    with pytest.raises(ReadError, match=r"line 3: field 't1'"):
+        read(io.StringIO(text))

@@ -6,21 +6,24 @@ One row per point per mode, header-driven::
 
 On input ``frequency_hz`` may stand for ``eigenvalue``; ``subcase``, ``type``,
 ``generalized_mass`` and ``r1..r3`` are optional; lines starting with ``#`` are comments,
-except ``# normalization: <mass|max|unknown>`` which records the normalization state.  A blank
-component means the DOF is absent; it must be blank in every mode of the subcase.  Values are
-written with the shortest repr that round-trips, so reading what was written is exact.
+except ``# normalization: <mass|max|unknown>`` which records the normalization state and
+``# rows: <n>``, the number of data rows, which the writer emits so that a file cut short (at a
+row boundary, where nothing else shows it) is refused.  A blank component means the DOF is
+absent; it must be blank in every mode of the subcase.  Values are written with the shortest
+repr that round-trips, so reading what was written is exact.  The text is UTF-8.
 """
 
 from __future__ import annotations
 
 import csv as _csv
 import io
+import re
 from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ReadError
+from ..errors import ReadError, shown
 from ..modeset import COMPONENTS, NORMALIZATIONS, ModeSet, Provenance, file_sha256
 from . import register
 
@@ -37,18 +40,35 @@ KNOWN = (
 )
 
 
+_INT = re.compile(r"[+-]?[0-9]+")
+# Bytes that are not UTF-8 come through the decoder as these (errors="surrogateescape").
+_ESCAPED = re.compile("[\udc80-\udcff]")
+
+
 def _open(source):
     if isinstance(source, io.TextIOBase):
         return source, getattr(source, "name", "<stream>"), "", False
     path = str(source)
-    return open(path, newline="", encoding="utf-8"), path, file_sha256(path), True
+    f = open(path, newline="", encoding="utf-8", errors="surrogateescape")
+    return f, path, file_sha256(path), True
 
 
-def _rows(f):
-    """Yield ``(line_number, fields)`` for non-comment, non-blank lines; collect metadata."""
+def _rows(f, name):
+    """``(meta, rows)``: ``rows`` the ``(line number, fields)`` of the non-comment, non-blank
+    lines (a quoted field may hold a line break, so a row may span lines), ``meta`` the
+    ``# key: value`` comments as ``{key: (value, line number)}``."""
     meta = {}
     lines = []
     for lineno, line in enumerate(f, start=1):
+        if not line.isascii():
+            bad = _ESCAPED.search(line)
+            if bad is not None:
+                raise ReadError(
+                    f"column {bad.start() + 1}: byte 0x{ord(bad.group()) - 0xDC00:02x} is not "
+                    "UTF-8 text (expected a UTF-8 or ASCII file)",
+                    path=name,
+                    line=lineno,
+                )
         s = line.strip()
         if not s:
             continue
@@ -56,11 +76,28 @@ def _rows(f):
             body = s[1:].strip()
             if ":" in body:
                 key, _, val = body.partition(":")
-                meta[key.strip().lower()] = val.strip()
+                meta[key.strip().lower()] = (val.strip(), lineno)
             continue
         lines.append((lineno, line))
-    parsed = _csv.reader([ln for _, ln in lines])
-    return meta, [(lineno, row) for (lineno, _), row in zip(lines, parsed, strict=True)]
+    parsed = _csv.reader(ln for _, ln in lines)
+    rows, used = [], 0
+    while True:
+        try:
+            row = next(parsed)
+        except StopIteration:
+            break
+        except _csv.Error as e:
+            at = lines[min(max(parsed.line_num, 1), len(lines)) - 1][0]
+            what = str(e)
+            if "field limit" in what:
+                what = (
+                    f"a field holds more than {_csv.field_size_limit()} characters (expected "
+                    "numbers, ids and a point type)"
+                )
+            raise ReadError(f"not CSV text: {what}", path=name, line=at) from None
+        rows.append((lines[used][0], row))
+        used = parsed.line_num
+    return meta, rows
 
 
 def _float(text, name, lineno, field):
@@ -68,24 +105,23 @@ def _float(text, name, lineno, field):
         return float(text)
     except ValueError:
         raise ReadError(
-            f"field {field!r}: expected a number, found {text!r}", path=name, line=lineno
+            f"field {field!r}: expected a number, found {shown(text)}", path=name, line=lineno
         ) from None
 
 
 def _int(text, name, lineno, field):
-    try:
+    if _INT.fullmatch(text) and len(text) <= 20:
         return int(text)
-    except ValueError:
-        raise ReadError(
-            f"field {field!r}: expected an integer, found {text!r}", path=name, line=lineno
-        ) from None
+    raise ReadError(
+        f"field {field!r}: expected an integer, found {shown(text)}", path=name, line=lineno
+    )
 
 
 def read(source, *, points=None) -> list[ModeSet]:
     """Read every subcase of a mode-set CSV file (path or text buffer)."""
     f, name, sha, close = _open(source)
     try:
-        meta, rows = _rows(f)
+        meta, rows = _rows(f, name)
     finally:
         if close:
             f.close()
@@ -96,7 +132,8 @@ def read(source, *, points=None) -> list[ModeSet]:
     unknown = [h for h in header if h not in KNOWN]
     if unknown:
         raise ReadError(
-            f"header: unknown column(s) {unknown}; expected columns from {list(KNOWN)}",
+            f"header: unknown column(s) {', '.join(shown(h, 40) for h in unknown[:8])}; "
+            f"expected columns from {list(KNOWN)}",
             path=name,
             line=hline,
         )
@@ -114,11 +151,29 @@ def read(source, *, points=None) -> list[ModeSet]:
         raise ReadError(
             "header: give either 'eigenvalue' or 'frequency_hz', not both", path=name, line=hline
         )
-    norm = meta.get("normalization", "unknown")
+    norm, nline = meta.get("normalization", ("unknown", None))
     if norm not in NORMALIZATIONS:
         raise ReadError(
-            f"'# normalization:' expected one of {NORMALIZATIONS}, found {norm!r}", path=name
+            f"'# normalization:' expected one of {NORMALIZATIONS}, found {shown(norm)}",
+            path=name,
+            line=nline,
         )
+    if "rows" in meta:
+        count, cline = meta["rows"]
+        if not _INT.fullmatch(count) or len(count) > 20:
+            raise ReadError(
+                f"'# rows:' expected the number of data rows, found {shown(count)}",
+                path=name,
+                line=cline,
+            )
+        if int(count) != len(rows) - 1:
+            raise ReadError(
+                f"expected {int(count)} data rows (as '# rows:' on line {cline} says), found "
+                f"{len(rows) - 1}: rows were lost or added (a cut or edited file?); correct or "
+                "remove the '# rows:' line if the file was edited on purpose",
+                path=name,
+                line=rows[-1][0] if len(rows) > 1 else hline,
+            )
     col = {h: i for i, h in enumerate(header)}
     comps = [c for c in COMPONENTS if c in col]
     keep = None if points is None else {int(p) for p in points}
@@ -143,7 +198,7 @@ def read(source, *, points=None) -> list[ModeSet]:
         ptype = (get("type") or "G").upper()
         if ptype not in ("G", "S", "E"):
             raise ReadError(
-                f"field 'type': expected G, S or E, found {ptype!r}", path=name, line=lineno
+                f"field 'type': expected G, S or E, found {shown(ptype)}", path=name, line=lineno
             )
         if "eigenvalue" in col:
             eig = _float(get("eigenvalue"), name, lineno, "eigenvalue")
@@ -287,6 +342,7 @@ def write(modesets: ModeSet | Iterable[ModeSet], target) -> None:
         f.write("# lsqi-prep mode set\n")
         if len(norms) == 1:
             f.write(f"# normalization: {norms.pop()}\n")
+        f.write(f"# rows: {sum(ms.point_ids.size * ms.n_modes for ms in modesets)}\n")
         f.write(",".join(header) + "\n")
         for ms in modesets:
             sc = "" if ms.subcase is None else str(ms.subcase)
