@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from lsqi_prep.errors import ReadError
-from lsqi_prep.readers.bdf import parse_real, read_geometry
+from lsqi_prep.readers._fortran import parse_float
+from lsqi_prep.readers.bdf import read_geometry
 from tests.conftest import REAL_NASTRAN
 
 REAL = REAL_NASTRAN
@@ -70,14 +71,19 @@ def sph(r, th, ph):
         (" 1.1506 ", 1.1506),
     ],
 )
-def test_parse_real_forms(text, value):
-    assert parse_real(text) == pytest.approx(value, rel=1e-15)
+def test_real_field_forms(text, value):
+    """Every Nastran real form, read by the one Fortran-real parser the f06 reader uses."""
+    g = geo(small("GRID", "1", "", text[:8], "0.", "0."))
+    assert g.xyz[0, 0] == pytest.approx(value, rel=1e-15)
+    assert parse_float(text) == g.xyz[0, 0]
 
 
-@pytest.mark.parametrize("text", ["1.2.3", "abc", "1.E", "--1.", "1.0+", "nan", "inf", "1 .0"])
-def test_parse_real_refuses(text):
-    with pytest.raises(ValueError, match="expected a real number"):
-        parse_real(text)
+@pytest.mark.parametrize(
+    "text", ["1.2.3", "abc", "1.E", "--1.", "1.0+", "nan", "inf", "-Infinity", "1 .0", "1.\xe9"]
+)
+def test_real_field_refuses(text):
+    with pytest.raises(ReadError, match=r"line 1: GRID: field 4 \(X1\): expected a real number"):
+        geo(small("GRID", "1", "", text, "0.", "0."))
 
 
 # ----------------------------------------------------------------------------- card forms
@@ -415,7 +421,7 @@ def test_begin_sections_other_than_bulk_are_skipped():
     g = geo(
         "BEGIN BULK\nGRID    1               0.      0.      0.\n"
         "BEGIN AUXMODEL=1\nGRID    2               0.      0.      0.\n"
-        "BEGIN SUPER=3\nGRID    3               0.      0.      0.\n"
+        "BEGIN SUPER=3\nGRID    3               0.      0.      0.\nENDDATA\n"
     )
     assert g.point_ids.tolist() == [1, 3]
 
@@ -498,7 +504,7 @@ def test_mode_solid_shell_bar_deck():
     mat1 = next(ln for ln in deck.read_text().splitlines() if ln.startswith("MAT1"))
     e, gmod = fixed_fields(mat1)[2:4]
     assert (e, gmod) == ("2.9+7", "1.1+7")
-    assert parse_real(e) == 2.9e7 and parse_real(gmod) == 1.1e7
+    assert parse_float(e) == 2.9e7 and parse_float(gmod) == 1.1e7
 
 
 def test_sbuckl2a_tabs_grdset_and_spherical_frames():
@@ -548,3 +554,240 @@ def test_fsi_deck_fluid_grids():
     fluid = [int(fixed_fields(ln)[1]) for ln in lines if fixed_fields(ln)[6] == "-1"]
     assert len(fluid) == 27
     assert g.point_ids[g.cd == -1].tolist() == sorted(fluid)
+
+
+# ----------------------------------------------------------------------------- the run's echo
+# Nastran prints the bulk data it read, sorted, in 8-column fields ("ECHO = SORT"): for these
+# decks the listing of the same run is an independent reading of every GRID.
+ECHOED = {
+    "nasa+NASTRAN-95/inp/t13022a.inp": "nasa+NASTRAN-95/demoout/t13022a.out",
+    "nasa+NASTRAN-95/inp/t03121a.inp": "nasa+NASTRAN-95/demoout/t03121a.out",
+    "nasa+NASTRAN-95/inp/d03041a.inp": "nasa+NASTRAN-95/demoout/d03041a.out",
+    "nasa+NASTRAN-95/inp/d03081a.inp": "nasa+NASTRAN-95/demoout/d03081a.out",
+    "models/aero/fmondsp.dat": "models/aero/fmondsp.f06",
+    "models/beam_modes/beam_modes.dat": "models/beam_modes/beam_modes.f06",
+}
+_ECHO = re.compile(r"^\s+\d+-        (GRID .*?)\s*$")
+
+
+def _echoed_grids(listing: Path) -> dict[int, tuple]:
+    out = {}
+    for ln in listing.read_text(encoding="latin-1").splitlines():
+        m = _ECHO.match(ln)
+        if m:
+            f = fixed_fields(m.group(1).ljust(72))
+            out[int(f[1])] = (
+                int(f[2] or 0),
+                tuple(parse_float(f[k]) if f[k] else 0.0 for k in (3, 4, 5)),
+                int(f[6] or 0),
+                f[7],
+            )
+    return out
+
+
+@pytest.mark.parametrize("deck, listing", sorted(ECHOED.items()))
+def test_grids_as_the_run_echoes_them(deck, listing):
+    g = read_geometry(REAL / deck)
+    echo = _echoed_grids(REAL / listing)
+    assert echo and g.point_ids.tolist() == sorted(echo)
+    local = np.array([echo[p][1] for p in g.point_ids.tolist()])
+    assert g.cp.tolist() == [echo[p][0] for p in g.point_ids.tolist()]
+    assert g.cd.tolist() == [echo[p][2] for p in g.point_ids.tolist()]
+    assert g.ps.tolist() == [echo[p][3] for p in g.point_ids.tolist()]
+    plain = g.cp == 0
+    np.testing.assert_array_equal(g.xyz[plain], local[plain])
+
+
+def test_cosmic_free_field_deck_t13022a():
+    """Blank delimiters, ',,' blank fields, '==' and a ',' continuation, in a CORD2C."""
+    g = read_geometry(REAL / "nasa+NASTRAN-95/inp/t13022a.inp")
+    assert g.frames[1].kind == "C"
+    np.testing.assert_array_equal(g.frames[1].origin, [0, 0, 0])
+    np.testing.assert_allclose(g.frames[1].rotation, np.eye(3), atol=1e-15)
+    echo = _echoed_grids(REAL / "nasa+NASTRAN-95/demoout/t13022a.out")
+    assert set(g.ps.tolist()) == {"345"} and len(echo) == 18  # copied by '=='
+    for p, (_, (r, th, z), _, _) in echo.items():
+        t = math.radians(th)
+        np.testing.assert_allclose(pos(g, p), [r * math.cos(t), r * math.sin(t), z], atol=1e-15)
+
+
+# ----------------------------------------------------------------------------- free field
+def test_free_field_blank_delimiters_and_blank_fields():
+    from lsqi_prep.readers._freefield import split
+
+    assert split("GRID,  1  1  5.0   0.0  0.5,, 345") == [
+        "GRID",
+        "1",
+        "1",
+        "5.0",
+        "0.0",
+        "0.5",
+        "",
+        "345",
+    ]
+    assert split(",      1. 0. 0.") == ["", "1.", "0.", "0."]
+    assert split("SPC, 4, 1, 1, ,  2, 1") == ["SPC", "4", "1", "1", "", "2", "1"]
+    assert split("=(11), *(1) *( 2 ),///, ==") == ["=(11)", "*(1)", "*(2)", "/", "/", "/", "=="]
+    assert split("GRID,7,,1.25,-3.5-3,2.9+7") == ["GRID", "7", "", "1.25", "-3.5-3", "2.9+7"]
+
+
+def _grids(text):
+    g = geo(text)
+    return {
+        int(p): (int(cp), tuple(x), int(cd), ps)
+        for p, cp, x, cd, ps in zip(g.point_ids, g.cp, g.xyz, g.cd, g.ps, strict=True)
+    }
+
+
+# NASTRAN-95 User's Manual 2.4.1.2.1, examples 1 to 3 and 9: what each generates.
+MANUAL_EXAMPLE_1 = {p: (0, (1.0 + 0.2 * (p - 2), 2.0, 0.0), 4, "316") for p in range(2, 7)}
+FRAME_4 = "CORD2R  4               0.      0.      0.      0.      0.      1.\n        1.\n"
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "GRID, 2, 0, 1.0 2.0,, 4,316\n=, *(1), =, *(.2), == $\n=(3)\n",
+        "grid,2,0,1.0,2.0,,4,316\n=(4),*(1),=,%(1.8),==\n",
+        "Grid, 2 0 1.0 2.0, 7) 4, 316\n=, *(1), =, *(.2), ==\n=(3)\n",
+    ],
+)
+def test_cosmic_duplication_examples(text):
+    got = _grids(FRAME_4 + text)
+    assert sorted(got) == list(range(2, 7))
+    for p, (cp, x, cd, ps) in MANUAL_EXAMPLE_1.items():
+        assert got[p][0] == cp and got[p][2:] == (cd, ps)
+        np.testing.assert_allclose(got[p][1], x, rtol=1e-15)
+
+
+def test_cosmic_example_9_grids():
+    got = _grids(
+        "GRDSET, 8)2456\nGRID,1,,.0\n=(3),*(2),,*(.005)\nGRID,2,,.0,,.01\n=(3),*(2),,*(.005),==\n"
+        "GRID,9,,.02\n=(8),*(2),,%(.10)\nGRID,10,,.02,,.01\n=(8),*(2),,%(.10),==\n"
+    )
+    assert sorted(got) == list(range(1, 27))
+    assert {ps for _, _, _, ps in got.values()} == {"2456"}  # from GRDSET
+    r = {p: x[0] for p, (_, x, _, _) in got.items()}
+    z = {p: x[2] for p, (_, x, _, _) in got.items()}
+    for p in range(1, 9):
+        assert r[p] == pytest.approx(0.005 * ((p - 1) // 2), abs=1e-15)
+        assert z[p] == (0.01 if p % 2 == 0 else 0.0)
+    for p in range(9, 27):
+        assert r[p] == pytest.approx(0.02 + 0.01 * ((p - 9) // 2), rel=1e-14)
+
+
+def test_cosmic_shorthands_field_jumps_repeats_and_first_from_field_10():
+    got = _grids("GRID, 5, , 1. 2. 3., 8)36\nGRID, 6, =, =, =, =\nGRID, 7, , 1., /, /\n")
+    assert got[5] == (0, (1.0, 2.0, 3.0), 0, "36")
+    assert got[6] == (0, (1.0, 2.0, 3.0), 0, "")  # '=' copies the fields of the card above
+    assert got[7] == (0, (1.0, 1.0, 1.0), 0, "")  # '/' repeats the item before it
+    # ')' first on a line: field 1 is field 10 of the card above (here its marker).
+    g = geo("CORD2R, 3, 0, 0. 0. 0., 0. 0. 1., )+C-1\n), 0. 1. 0.\nGRID, 1, 3, 1. 0. 0.\n")
+    np.testing.assert_allclose(pos(g, 1), [0, 1, 0], atol=1e-15)
+
+
+def test_fixed_field_replication_keeps_blank_fields():
+    """A line of shorthands in 8-column fields (MSC's replication) keeps its blank fields."""
+    text = small("GRID", "1", "", "1.", "2.", "3.", "", "45") + "\n"
+    text += small("=", "*1", "", "=", "*(.5)", "==") + "\n" + "=2\n"
+    got = _grids(text)
+    assert sorted(got) == [1, 2, 3, 4]
+    assert got[2] == (0, (1.0, 2.5, 3.0), 0, "45")
+    assert got[4] == (0, (1.0, 3.5, 3.0), 0, "45")
+
+
+def test_cosmic_example_7_markers_count_up():
+    """User's Manual example 7: generated continuation markers '+a-n' count up."""
+    from lsqi_prep.readers._freefield import Cards
+
+    cards = Cards(lambda name: True)
+    lines = [
+        "PBAR, 3, 4, 5.0 , 6.0, )+ABC-1",
+        "= , *(1), =, *(2.)  ==",
+        "=(2)",
+        "+ABC-1, 7.7  8.8  9  )+DEF-22",
+        "=(3),==",
+    ]
+    images = [img for k, ln in enumerate(lines) for img in cards.free(ln, "x", k + 1)]
+    assert [(i[0], i[1], i[3], i[9]) for i in images[:4]] == [
+        ("PBAR", "3", "5.0", "+ABC-1"),
+        ("PBAR", "4", "7.0", "+ABC-2"),
+        ("PBAR", "5", "9.0", "+ABC-3"),
+        ("PBAR", "6", "11.0", "+ABC-4"),
+    ]
+    assert [(i[0], i[1], i[3], i[9]) for i in images[4:]] == [
+        (f"+ABC-{k}", "7.7", "9", f"+DEF-{21 + k}") for k in range(1, 5)
+    ]
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("=, *(1)\n", r"line 1: expected a card above to copy fields from"),
+        (
+            "GRID, 1, , 1. 2. 3.\n=(3)\n",
+            r"line 2: .*'=\(3\)' alone repeats the increments of "
+            r"the card above, which has none",
+        ),
+        (
+            "GRID, 1, , 1. 2. 3.\n=, =, =, *(1)\n",
+            r"line 2: .*field 4 of the card above holds '1\.': "
+            r"expected an integer for the integer increment",
+        ),
+        (
+            "GRID, 1, , 1. 2. 3.\n=, *(1), %(2.)\n",
+            r"line 2: .*expected '%\(end value\)' on a "
+            r"line that starts with '=\(n\)'",
+        ),
+        ("GRID, 1, , 1. 2. 3.\n=(0), *(1)\n", r"line 2: .*generates no card"),
+        ("GRID, 1, , 1. 2. 3.\n=, *(1), 12)x\n", r"line 2: .*expected a field number from 3 to 10"),
+        ("GRID, 1, , 1. 2. 3., 1 2 3 4 5 6\n", r"line 1: GRID: free-field line holds more fields"),
+    ],
+)
+def test_cosmic_shorthand_errors_name_the_line(text, match):
+    with pytest.raises(ReadError, match=match):
+        geo(text)
+
+
+def test_shorthands_on_cards_not_read_do_not_matter():
+    got = _grids(
+        "CQUAD2, 1, 1, 1, 2, 4, 3\n=(7), *(1),=,*(2), ///\nPARAM, X, Y\n=, *(1)\n"
+        "GRID, 1, , 1. 2. 3.\n"
+    )
+    assert sorted(got) == [1]
+
+
+# ----------------------------------------------------------------------------- damaged decks
+def test_deck_cut_before_enddata_is_refused(tmp_path):
+    text = (REAL / "nasa+NASTRAN-95/inp/t13022a.inp").read_text()
+    cut = tmp_path / "cut.inp"
+    cut.write_text(text[: text.index("GRID, 10")])
+    with pytest.raises(
+        ReadError,
+        match=r"cut\.inp, line 109: the bulk data \(BEGIN BULK on line 97\) ends with the "
+        r"file, without ENDDATA",
+    ):
+        read_geometry(cut)
+    # A bulk-data file without BEGIN BULK (an include file) has no ENDDATA to expect.
+    assert geo(text[text.index("CORD2C") : text.index("GRID, 10")]).n_points == 9
+
+
+def test_long_and_non_ascii_fields_are_clear_errors():
+    with pytest.raises(
+        ReadError,
+        match=r"line 1: GRID: field 4 \(X1\): expected a real number, found '1{80}'"
+        r"\.\.\. \(200001 characters\)",
+    ):
+        geo("GRID,1,," + "1" * 200_000 + ".,0.,0.")
+    with pytest.raises(
+        ReadError, match=r"GRID: field 2 \(ID\): expected an integer, found '1{80}'"
+    ):
+        geo("GRID," + "1" * 200_000 + ",,0.,0.,0.")
+    with pytest.raises(ReadError, match=r"GRID: field 2 \(ID\): expected an integer, found '١'"):
+        geo("GRID,١,,0.,0.,0.")
+
+
+def test_latin1_comments_read(tmp_path):
+    deck = tmp_path / "legacy.bdf"
+    deck.write_bytes(b"$ mod\xe8le\nGRID    1               1.      2.      3.\n")
+    assert read_geometry(deck).xyz.tolist() == [[1.0, 2.0, 3.0]]

@@ -15,17 +15,24 @@ What is understood
   (large-field line), or is blank, continues the entry above it.  Markers are not matched:
   out-of-order continuations (the old "unsorted" style) are not supported.
 - Reals in every Nastran form: ``1.``, ``.5``, ``1.5E+3``, ``1.5D+3``, ``2.9+7``,
-  ``-3.6-05``.  An integer in a real field is taken as its value.
+  ``-3.6-05`` (read by the one Fortran-real parser, :func:`._fortran.parse_float`); a real
+  field that is not finite is an error.  An integer in a real field is taken as its value.
+- Text that is not UTF-8 is read as Latin-1 (comments in legacy decks); a field of an entry
+  read here that is not ASCII is an error naming its line.
 - ``$`` comments; ``INCLUDE 'name'`` (relative to the including file, or the working directory
   for a text buffer; the quoted name may run over several lines, which are joined after their
   blanks are stripped); ``BEGIN BULK`` and ``ENDDATA``.  When the top file has a
   ``BEGIN BULK`` line, everything before it (executive and case control, and INCLUDEs there)
-  is skipped; a file without one is read as pure bulk data (an include file).  ``BEGIN
-  SUPER=n`` sections are read as bulk data; other ``BEGIN`` sections (``AUXMODEL``, ...) are
-  skipped.
-- Free-field lines: a comma anywhere makes the line free field; a line holds at most 8 data
-  fields (4 after a ``*`` name or marker) and a continuation marker; more is an error on the
-  entries read here.  The ``=``/``==`` duplication shorthands are not supported.
+  is skipped, and the bulk data must end with ``ENDDATA`` (in it or an included file: a deck
+  without one may have been cut short); a file without one is read as pure bulk data (an
+  include file).  ``BEGIN SUPER=n`` sections are read as bulk data; other ``BEGIN`` sections
+  (``AUXMODEL``, ...) are skipped.
+- Free-field lines (:mod:`._freefield`): a comma anywhere, or an equal sign in the first 10
+  columns, makes the line free field; items are separated by commas, blanks, or both (COSMIC
+  NASTRAN-95's rule; ``,,`` leaves a blank field); a line holds at most 8 data fields (4 after
+  a ``*`` name or marker) and a continuation marker; more is an error on the entries read
+  here.  NASTRAN-95's shorthands that copy the card above are expanded: ``=``, ``==``,
+  ``*(i)``, ``=(n)``, ``%(e)``, ``/``, ``k)x``.
 - GRDSET defaults for blank CP, CD, PS and SEID fields of GRID entries.
 - Frames chained through RID (CORD2x) or through the CP frames of their grids (CORD1x),
   resolved in dependency order; CORD1x whose grids are absent are kept aside and are an error
@@ -37,6 +44,7 @@ from __future__ import annotations
 import bisect
 import dataclasses
 import io
+import math
 import os
 import re
 from collections import defaultdict
@@ -45,10 +53,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ReadError
+from ..errors import ReadError, shown
 from ..geometry import BASIC, Frame, Geometry
+from . import _freefield
+from ._fortran import parse_float
 
-__all__ = ["read_geometry", "parse_real"]
+__all__ = ["read_geometry"]
 
 Source = str | os.PathLike | io.TextIOBase
 
@@ -58,29 +68,11 @@ _WANTED = {"GRID", "GRDSET", *_CORD2, *_CORD1}
 # Frame entries this reader does not implement: named in the message when a grid needs them.
 _UNSUPPORTED_FRAMES = {"CORD3G", "CORD3R", "CORD4R"}
 
-_REAL = re.compile(r"([+-]?(?:\d+\.?\d*|\.\d+))(?:[EeDd]([+-]?\d+)|([+-]\d+))?")
-_INT = re.compile(r"[+-]?\d+")
+_INT = re.compile(r"[+-]?[0-9]{1,18}")
 _BEGIN = re.compile(r"[ \t]*BEGIN\b(.*)", re.IGNORECASE)
 _BEGIN_BULK = re.compile(r"^[ \t]*BEGIN[ \t]+BULK\b", re.IGNORECASE | re.MULTILINE)
 _CEND = re.compile(r"^[ \t]*CEND\b", re.IGNORECASE | re.MULTILINE)
 _LARGE_STOPS = (8, 24, 40, 56, 72, 80)
-
-
-def parse_real(text: str) -> float:
-    """A Nastran real field: ``"1."``, ``".5"``, ``"2.9+7"``, ``"-3.6-05"``, ``"1.D-3"``, ...
-
-    Raises
-    ------
-    ValueError
-        When ``text`` is not a number in one of those forms.
-    """
-    s = text.strip()
-    m = _REAL.fullmatch(s)
-    if m is None:
-        raise ValueError(f"expected a real number, found {text!r}")
-    mant, exp1, exp2 = m.groups()
-    exp = exp1 or exp2
-    return float(mant + ("e" + exp if exp else ""))
 
 
 # --------------------------------------------------------------------------------- lines
@@ -226,61 +218,80 @@ def _expand_tabs(line: str, large: bool) -> str:
     return "".join(out)
 
 
-def _split(text: str, large: bool):
-    """``(data fields, extra)`` of one line (comment removed); markers are not kept."""
-    width = 4 if large else 8
-    if "," in text:
-        items = text.replace("\t", " ").split(",")
-        data = items[1 : 1 + width]
-        data += [""] * (width - len(data))
-        extra = [s for s in items[2 + width :] if s.strip()]
-        return data, extra
+def _split(text: str, large: bool) -> list[str]:
+    """The data fields of a fixed-field line (comment removed); markers are not kept."""
     if "\t" in text:
         text = _expand_tabs(text, large)
     if large:
-        data = [text[8:24], text[24:40], text[40:56], text[56:72]]
-    else:
-        data = [text[k : k + 8] for k in range(8, 72, 8)]
-    return data, []
+        return [text[8:24], text[24:40], text[40:56], text[56:72]]
+    return [text[k : k + 8] for k in range(8, 72, 8)]
+
+
+def _fixed_fields(text: str) -> list[str]:
+    """The ten fields of a fixed-field line, for a free-field line below that copies them."""
+    large = _head(text).endswith("*") or text[:1] == "*"
+    return [_head(text), *_split(text, large), text[72:80].strip()]
+
+
+def _head(text: str) -> str:
+    """Field 1 of a fixed-field line: the name, or a continuation marker."""
+    head = text[:8]
+    k = head.find("\t")
+    return (head if k < 0 else head[:k]).strip()
+
+
+def _wanted(name: str) -> bool:
+    return name in _WANTED or name in _UNSUPPORTED_FRAMES
+
+
+def _data(image: str | list[str], large: bool) -> tuple[list[str], list[str]]:
+    """The data fields of a card image (a fixed-field line's text, or a free-field line's
+    fields) and, for a free-field line, the items beyond the fields a line holds."""
+    if isinstance(image, str):
+        return _split(image, large), []
+    width = 4 if large else 8
+    data = image[1 : 1 + width]
+    if len(data) < width:
+        data += [""] * (width - len(data))
+    return data, [f for f in image[2 + width :] if f]
 
 
 def _cards(lines) -> list[_Card]:
     """The GRID, GRDSET and CORDxx entries among ``lines``, with their continuations."""
     cards: list[_Card] = []
     current: _Card | None = None
+    images = _freefield.Cards(_wanted)
     for path, lineno, raw in lines:
         cut = raw.find("$")
         text = raw if cut < 0 else raw[:cut]
         if not text.strip():
             continue
-        head = text[:8]
-        for sep in ("\t", ","):
-            k = head.find(sep)
-            if k >= 0:
-                head = head[:k]
-        head = head.strip()
-        if not head or head[0] in "+*":
-            if current is not None:
-                large = head.startswith("*") or (not head and current.large)
-                data, extra = _split(text, large)
-                current.add(data, lineno)
-                if extra and current.extra is None:
-                    current.extra = (lineno, ",".join(extra))
-            continue
-        if "," in text:
-            head = text.split(",", 1)[0].strip()
-        name = head.upper()
-        large = name.endswith("*")
-        name = name.rstrip("*")
-        if name not in _WANTED and name not in _UNSUPPORTED_FRAMES:
-            current = None
-            continue
-        current = _Card(name, path, lineno, large)
-        data, extra = _split(text, large)
-        current.add(data, lineno)
-        if extra:
-            current.extra = (lineno, ",".join(extra))
-        cards.append(current)
+        if _freefield.is_free(text):
+            found = images.free(text, path, lineno)
+        else:
+            images.fixed(text, _fixed_fields)
+            found = (text,)
+        for image in found:
+            head = _head(image) if isinstance(image, str) else image[0].strip()
+            if not head or head[0] in "+*":  # a continuation line
+                if current is not None:
+                    data, extra = _data(image, head[:1] == "*" or (not head and current.large))
+                    current.add(data, lineno)
+                    if extra and current.extra is None:
+                        current.extra = (lineno, ",".join(extra))
+                continue
+            name = head.upper()
+            large = name.endswith("*")
+            name = name.rstrip("*")
+            if not _wanted(name):
+                current = None
+                continue
+            current = _Card(name, path, lineno, large)
+            data, extra = _data(image, large)
+            current.add(data, lineno)
+            if extra:
+                current.extra = (lineno, ",".join(extra))
+            cards.append(current)
     return cards
 
 
@@ -291,7 +302,7 @@ def _int(card: _Card, i: int, label: str, default=None, minimum=None):
             raise card.error(f"field {i + 2} ({label}): expected an integer, found a blank", i)
         return default
     if not _INT.fullmatch(s):
-        raise card.error(f"field {i + 2} ({label}): expected an integer, found {s!r}", i)
+        raise card.error(f"field {i + 2} ({label}): expected an integer, found {shown(s)}", i)
     v = int(s)
     if minimum is not None and v < minimum:
         raise card.error(f"field {i + 2} ({label}): expected an integer >= {minimum}, found {v}", i)
@@ -299,15 +310,17 @@ def _int(card: _Card, i: int, label: str, default=None, minimum=None):
 
 
 def _real(card: _Card, i: int, label: str, default: float = 0.0) -> float:
+    """A real field, in any form Nastran reads (``1.``, ``.5``, ``2.9+7``, ``1.D-3``, ...)."""
     s = card.get(i)
     if not s:
         return default
     try:
-        return parse_real(s)
+        value = parse_float(s) if s.isascii() else None
     except ValueError:
-        raise card.error(
-            f"field {i + 2} ({label}): expected a real number, found {s!r}", i
-        ) from None
+        value = None
+    if value is None or not math.isfinite(value):
+        raise card.error(f"field {i + 2} ({label}): expected a real number, found {shown(s)}", i)
+    return value
 
 
 def _check_width(card: _Card, n: int):
@@ -315,14 +328,15 @@ def _check_width(card: _Card, n: int):
         line, text = card.extra
         raise ReadError(
             f"{card.name}: free-field line holds more fields than a line can "
-            f"(expected at most 8, or 4 in large field), found extra {text!r}",
+            f"(expected at most 8, or 4 in large field), found extra {shown(text)}",
             path=card.path,
             line=line,
         )
     for i in range(n, len(card.fields)):
         if card.fields[i]:
             raise card.error(
-                f"field {i + 2}: expected at most {n} data fields, found {card.fields[i]!r}", i
+                f"field {i + 2}: expected at most {n} data fields, found {shown(card.fields[i])}",
+                i,
             )
 
 
@@ -347,7 +361,7 @@ def _parse_grid(card: _Card) -> tuple[int, _Grid]:
     cd = _int(card, 5, "CD", default=-99, minimum=-1)
     ps = card.get(6)
     if ps and not re.fullmatch(r"[0-6]+", ps):
-        raise card.error(f"field 8 (PS): expected component digits 1-6, found {ps!r}", 6)
+        raise card.error(f"field 8 (PS): expected component digits 1-6, found {shown(ps)}", 6)
     seid = _int(card, 7, "SEID", default=-99, minimum=-1)
     return gid, _Grid(_blank(cp), x, _blank(cd), ps or None, _blank(seid), card)
 
@@ -637,7 +651,8 @@ def read_geometry(source: Source) -> Geometry:
         except OSError as e:
             raise ReadError(f"cannot read the deck: {e.strerror or e}", path=label) from None
         base = path.parent
-    if not _BEGIN_BULK.search(text):
+    bulk = _BEGIN_BULK.search(text)
+    if not bulk:
         m = _CEND.search(text)
         if m:
             line = text.count("\n", 0, m.start()) + 1
@@ -650,4 +665,14 @@ def read_geometry(source: Source) -> Geometry:
     state = _State(files=[label])
     stack = () if isinstance(source, io.TextIOBase) else (Path(source).resolve(),)
     cards = _cards(_lines(text, label, base, state, stack, True))
+    if bulk and not state.ended:
+        # A deck ends its bulk data with ENDDATA; without one, the end of the file may be a
+        # cut (grids and frames lost with no other sign).
+        raise ReadError(
+            f"the bulk data (BEGIN BULK on line {text.count(chr(10), 0, bulk.start()) + 1}) "
+            "ends with the file, without ENDDATA: expected an ENDDATA line after it (the file "
+            "was cut short? add ENDDATA if the deck is complete)",
+            path=label,
+            line=text.count("\n") + (not text.endswith("\n")),
+        )
     return _build(cards, state.files)
