@@ -121,7 +121,8 @@ def attach_companion(ms: ModeSet, tables: Sequence, spec: ModelSpec) -> ModeSet:
     The table is the one of the same subcase (a file without a SUBCASE label is subcase 1),
     or the only table there is; whether it belongs to the same run is decided by the
     eigenvalues: every mode of ``ms`` must have a row there with the same eigenvalue to print
-    precision.  Of several tables of one subcase (e.g. before and after residual-vector
+    precision, and every row with a generalized mass (a mode whose vector the run computed) a
+    mode in ``ms``.  Of several tables of one subcase (e.g. before and after residual-vector
     augmentation) the first that matches is taken.
 
     Parameters
@@ -136,8 +137,9 @@ def attach_companion(ms: ModeSet, tables: Sequence, spec: ModelSpec) -> ModeSet:
     Raises
     ------
     SelectionError
-        No table of the subcase, modes without a row, or eigenvalues that differ (not the
-        same run), naming both files.
+        No table of the subcase, modes without a row, eigenvalues that differ (not the same
+        run), or modes of the table missing from ``ms`` (a vector file cut short), naming both
+        files.
     """
     sc = ms.subcase
     match = [t for t in tables if _same_subcase(t.subcase, sc)]
@@ -168,6 +170,19 @@ def attach_companion(ms: ModeSet, tables: Sequence, spec: ModelSpec) -> ModeSet:
             problem = (
                 f"{spec.eigenvalues}: mode {int(ms.mode_ids[j])} has eigenvalue {eig[j]:.7g} "
                 f"there but {ms.eigenvalues[j]:.7g} in {spec.source}: not the same run"
+            )
+            continue
+        # A row with a generalized mass is a mode whose vector the run computed: if the vector
+        # file lacks it, the file was cut (a punch file cut at a block boundary looks complete).
+        have = set(ms.mode_ids.tolist())
+        gm = np.asarray(t.generalized_mass, dtype=float)
+        lost = [int(m) for m, g in zip(t.mode_ids, gm, strict=True) if int(m) not in have and g > 0]
+        if lost:
+            problem = (
+                f"{spec.eigenvalues}: mode(s) {listed(lost)} have a generalized mass in its "
+                f"eigenvalue table but no vector in {spec.source} ({ms.n_modes} modes): expected "
+                "every mode of the run (the vector file cut short?); a run that output only some "
+                "vectors (OMODES) needs an eigenvalue source listing those modes only"
             )
             continue
         gk = None if t.generalized_stiffness is None else t.generalized_stiffness[idx]

@@ -548,8 +548,39 @@ def test_file_ending_inside_a_line_is_refused():
     # and with one mode left nothing else would show that points are missing.
     with pytest.raises(
         ReadError,
-        match=r"line 9: the file ends in this mode-shape line, without a line break: expected "
-        r"every line to end with one",
+        match=r"line 9: the file ends in this line, without a line break: expected every line "
+        r"to end with one",
     ):
         punch.read(io.StringIO("\n".join(lines[:9])))
+    with pytest.raises(ReadError, match=r"line 10: the file ends in this line, without a line"):
+        punch.read(io.StringIO("\n".join(lines[:9]) + "\n      "))  # cut in the blanks of an id
     assert punch.read(io.StringIO("\n".join(lines[:9]) + "\n"))[0].n_modes == 1
+
+
+def test_punch_cut_at_a_block_boundary_is_refused_against_its_companion(tmp_path):
+    """Cut before a '$TITLE' line, a punch file looks complete (nothing marks its end): the
+    run's eigenvalue table, which lists the generalized mass of every computed vector, shows
+    the modes that are missing; build refuses the pair and check reports it."""
+    from click.testing import CliRunner
+
+    from lsqi_prep.cli import main
+
+    samples = Path(__file__).parents[1] / "sample_fems"
+    for f in samples.iterdir():
+        (tmp_path / f.name).write_bytes(f.read_bytes())
+    lines = (tmp_path / "t015.pch").read_bytes().splitlines(keepends=True)
+    titles = [i for i, ln in enumerate(lines) if ln.startswith(b"$TITLE")]
+    (tmp_path / "t015.pch").write_bytes(b"".join(lines[: titles[9]]))  # modes 1-9 of 18
+    assert punch.read(tmp_path / "t015.pch")[0].mode_ids.tolist() == list(range(1, 10))
+    r = CliRunner().invoke(
+        main, ["build", str(tmp_path / "manifest-punch.yaml"), "-o", str(tmp_path / "t.h5")]
+    )
+    assert r.exit_code == 2, r.output
+    assert (
+        "t015.f06: mode(s) 10, 11, 12, 13, 14, 15, 16, 17 (and 1 more) have a generalized mass "
+        "in its eigenvalue table but no vector in"
+    ) in r.output and "t015.pch (9 modes)" in r.output
+    assert not (tmp_path / "t.h5").exists()
+    r = CliRunner().invoke(main, ["check", "--manifest", str(tmp_path / "manifest-punch.yaml")])
+    assert r.exit_code == 1
+    assert any("MS004-printed" in ln and "no vector in" in ln for ln in r.output.splitlines())

@@ -153,7 +153,7 @@ class _Parser:
         # False (none) or True; ``count`` is (line, value) of the last counted line (value
         # None after an overflowed counter).
         self.counter: bool | None = None
-        self.cut: int | None = None  # a mode-shape line the file ends in, with no line break
+        self.cut: int | None = None  # the line the file ends in, with no line break
         self.count: tuple[int, int | None] | None = None
 
     def error(self, message: str, line: int | None = None) -> ReadError:
@@ -504,7 +504,7 @@ class _Parser:
                 p.line0 + i + 1,
             )
         self._line_lengths(p, modal)
-        if unterminated and modal[-1]:
+        if unterminated and (modal[-1] or kind[-1] == _K_BLANK):
             self.cut = p.line0 + n  # refused once nothing more particular is found
         rows = np.flatnonzero(modal & (kind == _K_POINT))
         if rows.size == 0:
@@ -705,8 +705,8 @@ class _Parser:
         self._same_header_lines()
         if self.cut is not None:
             raise self.error(
-                "the file ends in this mode-shape line, without a line break: expected every "
-                "line to end with one, as Nastran writes them (the file was cut short?)",
+                "the file ends in this line, without a line break: expected every line to end "
+                "with one, as Nastran writes them (the file was cut short?)",
                 self.cut,
             )
         modes: dict[tuple, dict] = {}
