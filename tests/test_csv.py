@@ -148,6 +148,17 @@ def test_writer_counts_rows_and_a_file_cut_at_a_row_boundary_is_refused(tmp_path
     assert read(cut).n_modes == 4
 
 
+def test_written_file_cut_inside_its_last_line_is_refused(tmp_path, rng):
+    text = _written(tmp_path, rng).read_text()
+    cut = tmp_path / "cut.csv"
+    cut.write_text(text[:-5])  # the last value shortened: still a number
+    with pytest.raises(ReadError, match=r"cut\.csv, line 44: the file ends in this line, without"):
+        read(cut)
+    # A file without the row count (not from the writer) may end without a line break.
+    cut.write_text(text.replace("# rows: 40\n", "")[:-1])
+    assert read(cut).n_modes == 5
+
+
 def test_row_count_must_be_a_number(tmp_path, rng):
     path = _written(tmp_path, rng)
     path.write_text(path.read_text().replace("# rows: 40", "# rows: forty"))

@@ -54,11 +54,13 @@ def _open(source):
 
 
 def _rows(f, name):
-    """``(meta, rows)``: ``rows`` the ``(line number, fields)`` of the non-comment, non-blank
-    lines (a quoted field may hold a line break, so a row may span lines), ``meta`` the
-    ``# key: value`` comments as ``{key: (value, line number)}``."""
+    """``(meta, rows, cut)``: ``rows`` the ``(line number, fields)`` of the non-comment,
+    non-blank lines (a quoted field may hold a line break, so a row may span lines), ``meta``
+    the ``# key: value`` comments as ``{key: (value, line number)}``, ``cut`` the last line's
+    number when it has no line break (else None)."""
     meta = {}
     lines = []
+    line, lineno = "\n", 0
     for lineno, line in enumerate(f, start=1):
         if not line.isascii():
             bad = _ESCAPED.search(line)
@@ -97,7 +99,8 @@ def _rows(f, name):
             raise ReadError(f"not CSV text: {what}", path=name, line=at) from None
         rows.append((lines[used][0], row))
         used = parsed.line_num
-    return meta, rows
+    cut = None if line.endswith(("\n", "\r")) else lineno
+    return meta, rows, cut
 
 
 def _float(text, name, lineno, field):
@@ -121,7 +124,7 @@ def read(source, *, points=None) -> list[ModeSet]:
     """Read every subcase of a mode-set CSV file (path or text buffer)."""
     f, name, sha, close = _open(source)
     try:
-        meta, rows = _rows(f, name)
+        meta, rows, cut = _rows(f, name)
     finally:
         if close:
             f.close()
@@ -165,6 +168,13 @@ def read(source, *, points=None) -> list[ModeSet]:
                 f"'# rows:' expected the number of data rows, found {shown(count)}",
                 path=name,
                 line=cline,
+            )
+        if cut is not None:  # the writer ends every line
+            raise ReadError(
+                "the file ends in this line, without a line break: expected every line to end "
+                "with one, as the writer of '# rows:' files does (the file was cut short?)",
+                path=name,
+                line=cut,
             )
         if int(count) != len(rows) - 1:
             raise ReadError(
