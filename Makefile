@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-fast bench lint samples clean
+.PHONY: demo test test-fast bench fuzz lint samples clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,11 @@ test-fast: $(STAMP)
 bench: $(STAMP)
 	OPENBLAS_NUM_THREADS=$${OPENBLAS_NUM_THREADS:-1} OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1} \
 	  $(BIN)/python benchmarks/run.py
+
+# Thousands of seeded mutations of the sample and real files, every format (tests/fuzzing.py;
+# the suite runs a few hundred of them): lists each failure with its seed, exit 1 if any.
+fuzz: $(STAMP)
+	$(BIN)/python -m tests.fuzzing --cases $${FUZZ_CASES:-5000}
 
 lint: $(STAMP)
 	$(BIN)/ruff check lsqi_prep tests benchmarks
