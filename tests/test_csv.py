@@ -149,14 +149,19 @@ def test_writer_counts_rows_and_a_file_cut_at_a_row_boundary_is_refused(tmp_path
 
 
 def test_written_file_cut_inside_its_last_line_is_refused(tmp_path, rng):
-    text = _written(tmp_path, rng).read_text()
+    ms = _random_set(rng, scalar=False)
+    shapes = ms.shapes.copy()
+    shapes[-1, -1] = 0.125
+    write(ms.replace(shapes=shapes), tmp_path / "m.csv")
+    text = (tmp_path / "m.csv").read_text()
+    assert text.endswith(",0.125\n")
     cut = tmp_path / "cut.csv"
-    cut.write_text(text[:-5])  # the last value shortened: still a number
-    with pytest.raises(ReadError, match=r"cut\.csv, line 44: the file ends in this line, without"):
+    cut.write_text(text[:-2])  # '0.12': still a number, and every row is there
+    with pytest.raises(ReadError, match=r"cut\.csv, line 39: the file ends in this line, without"):
         read(cut)
     # A file without the row count (not from the writer) may end without a line break.
-    cut.write_text(text.replace("# rows: 40\n", "")[:-1])
-    assert read(cut).n_modes == 5
+    cut.write_text(text.replace("# rows: 35\n", "")[:-1])
+    assert read(cut).shapes[-1, -1] == 0.125
 
 
 def test_row_count_must_be_a_number(tmp_path, rng):

@@ -161,29 +161,6 @@ def read(source, *, points=None) -> list[ModeSet]:
             path=name,
             line=nline,
         )
-    if "rows" in meta:
-        count, cline = meta["rows"]
-        if not _INT.fullmatch(count) or len(count) > 20:
-            raise ReadError(
-                f"'# rows:' expected the number of data rows, found {shown(count)}",
-                path=name,
-                line=cline,
-            )
-        if cut is not None:  # the writer ends every line
-            raise ReadError(
-                "the file ends in this line, without a line break: expected every line to end "
-                "with one, as the writer of '# rows:' files does (the file was cut short?)",
-                path=name,
-                line=cut,
-            )
-        if int(count) != len(rows) - 1:
-            raise ReadError(
-                f"expected {int(count)} data rows (as '# rows:' on line {cline} says), found "
-                f"{len(rows) - 1}: rows were lost or added (a cut or edited file?); correct or "
-                "remove the '# rows:' line if the file was edited on purpose",
-                path=name,
-                line=rows[-1][0] if len(rows) > 1 else hline,
-            )
     col = {h: i for i, h in enumerate(header)}
     comps = [c for c in COMPONENTS if c in col]
     keep = None if points is None else {int(p) for p in points}
@@ -260,7 +237,38 @@ def read(source, *, points=None) -> list[ModeSet]:
     if not groups:
         raise ReadError("no data rows after the header", path=name, line=hline)
     prov = Provenance(name, sha, "csv")
-    return [_assemble(modes, sc, comps, norm, prov, name) for sc, modes in groups.items()]
+    sets = [_assemble(modes, sc, comps, norm, prov, name) for sc, modes in groups.items()]
+    # Last, so that a damaged row is named by what is wrong with it where that shows.
+    _check_row_count(meta, rows, cut, name, hline)
+    return sets
+
+
+def _check_row_count(meta, rows, cut, name, hline) -> None:
+    """A '# rows: n' file (the writer's) must hold n data rows and end with a line break."""
+    if "rows" not in meta:
+        return
+    count, cline = meta["rows"]
+    if not _INT.fullmatch(count) or len(count) > 20:
+        raise ReadError(
+            f"'# rows:' expected the number of data rows, found {shown(count)}",
+            path=name,
+            line=cline,
+        )
+    if cut is not None:  # the writer ends every line
+        raise ReadError(
+            "the file ends in this line, without a line break: expected every line to end "
+            "with one, as the writer of '# rows:' files does (the file was cut short?)",
+            path=name,
+            line=cut,
+        )
+    if int(count) != len(rows) - 1:
+        raise ReadError(
+            f"expected {int(count)} data rows (as '# rows:' on line {cline} says), found "
+            f"{len(rows) - 1}: rows were lost or added (a cut or edited file?); correct or "
+            "remove the '# rows:' line if the file was edited on purpose",
+            path=name,
+            line=rows[-1][0] if len(rows) > 1 else hline,
+        )
 
 
 def _assemble(modes, subcase, comps, norm, prov, name) -> ModeSet:
