@@ -584,3 +584,21 @@ def test_punch_cut_at_a_block_boundary_is_refused_against_its_companion(tmp_path
     r = CliRunner().invoke(main, ["check", "--manifest", str(tmp_path / "manifest-punch.yaml")])
     assert r.exit_code == 1
     assert any("MS004-printed" in ln and "no vector in" in ln for ln in r.output.splitlines())
+
+
+def test_counter_step_words_are_exactly_the_steps_of_one():
+    """A step of one is recognized from the difference of the two counters' 8-byte words
+    (one of a few words, by how many nines the first ends in); a jump never matches one."""
+    v = np.concatenate(
+        [np.arange(1, 200_000)]
+        + [np.arange(10**k - 50, 10**k + 50) for k in range(6, 8)]
+        + [np.array([99_999_990 + k for k in range(9)])]
+    )
+    w = np.frombuffer(np.array([f"{x:8d}" for x in v.tolist()], dtype="S8").tobytes(), "<u8")
+    steps = punch._COUNTER_STEPS
+    one = np.diff(v) == 1
+    d = (w[1:] - w[:-1])[one]
+    assert all(int(x) in steps for x in np.unique(d))
+    for k in (2, 3, 10, 11, 99, 100, 101, 1000):
+        jump = w[k:] - w[:-k]
+        assert not np.isin(jump, np.array(sorted(steps), dtype=np.uint64)).any(), k

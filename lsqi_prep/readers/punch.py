@@ -57,8 +57,23 @@ from ._fortran import FortranFloatError, parse_char_matrix, parse_e18_words, par
 #: Columns that hold data; 73-80 are the card counter.
 _DATA_COLS = 72
 _COUNTER_END = 80
-#: One more in column 80: the top byte of a counter's little-endian word.
+#: One more in column 80: the top byte of a counter's little-endian word.  Adding one to a
+#: counter ending in k nines (k = 1..7) adds one to the column before them (or makes it a "1"
+#: where it was blank) and takes 9 from each of them: those words are the carries.
 _COUNTER_STEP = np.uint64(1 << 56)
+
+
+def _carries() -> np.ndarray:
+    out = []
+    for k in range(1, 8):
+        nines = sum(9 << (8 * j) for j in range(8 - k, 8))
+        for up in (1, ord("1") - ord(" ")):
+            out.append(((up << (8 * (7 - k))) - nines) % (1 << 64))
+    return np.array(out, dtype=np.uint64)
+
+
+_COUNTER_CARRIES = _carries()
+_COUNTER_STEPS = {int(_COUNTER_STEP), *_COUNTER_CARRIES.tolist()}
 _POW8 = 10 ** np.arange(7, -1, -1, dtype=np.int64)
 #: Value fields (0-based half-open column ranges) and their names on the two lines of a grid.
 _FIELD_START = 18
@@ -250,34 +265,33 @@ class _Parser:
                     f"(or a '$TITLE' line there): the start of the file is missing?",
                     1,
                 )
-            self.count = (1, int(value[0]))
-            first = 1
-        else:
-            first = 0
-        steps = np.flatnonzero(w[1:] - w[:-1] != _COUNTER_STEP) + 1
-        check = np.concatenate(([0], steps)) if first == 0 else steps
-        if check.size:
-            value, ok, star = _counter_values(w[check])
-            prev = np.maximum(check - 1, 0)
-            pvalue, pok, pstar = _counter_values(w[prev])
-            known = np.where(check > 0, ~pstar & pok, self.count[1] is not None)
-            pv = np.where(check > 0, pvalue, self.count[1] or 0)
-            bad = ~star & (~ok | known & (value != pv + 1))
+            self.count = (1, w[0])
+        # A step of one changes the counter's text in a way that depends only on how many
+        # nines it ends in (the step word): the other steps are converted and checked.
+        step = w[1:] - w[:-1]
+        odd = np.flatnonzero(step != _COUNTER_STEP)
+        odd = odd[~np.isin(step[odd], _COUNTER_CARRIES)] + 1
+        if p.line0 + rows[0] and (int(w[0]) - int(self.count[1])) % 2**64 not in _COUNTER_STEPS:
+            odd = np.concatenate(([0], odd))  # the piece's first line, after the last one
+        if odd.size:
+            value, ok, star = _counter_values(w[odd])
+            prev = np.where(odd > 0, w[np.maximum(odd - 1, 0)], self.count[1])
+            pvalue, pok, pstar = _counter_values(prev)
+            bad = ~star & (~ok | ~pstar & pok & (value != pvalue + 1))
             for k in np.flatnonzero(bad).tolist():
-                c = int(check[k])
+                c = int(odd[k])
                 if ok[k] and value[k] == 1 and _is_title(text(c)):
                     continue  # a punch file appended to another one
                 raise self._counter_error(
                     text(c),
                     p.line0 + int(rows[c]) + 1,
                     int(value[k]) if ok[k] else None,
-                    int(pv[k]),
+                    int(pvalue[k]),
                     p.line0 + int(rows[c - 1]) + 1 if c > 0 else self.count[0],
                 )
         last = w.size - 1 - (after is not None and after.strip() != "")
         if last >= 0:
-            value, ok, star = _counter_values(w[last : last + 1])
-            self.count = (p.line0 + int(rows[last]) + 1, None if star[0] else int(value[0]))
+            self.count = (p.line0 + int(rows[last]) + 1, w[last])
 
     def _counter_error(self, text: str, line: int, value, before: int, before_line: int):
         expected = before + 1
