@@ -739,7 +739,11 @@ def test_cosmic_example_7_markers_count_up():
             r"line 2: .*expected '%\(end value\)' on a "
             r"line that starts with '=\(n\)'",
         ),
-        ("GRID, 1, , 1. 2. 3.\n=(0), *(1)\n", r"line 2: .*generates no card"),
+        (
+            "GRID, 1, , 1. 2. 3.\n=(0), *(1)\n",
+            r"line 2: .*'=\(0\)': expected a count of cards from 1 to 1000000, found 0",
+        ),
+        ("GRID, 1, , 1. 2. 3.\n=(5000000), *(1)\n", r"line 2: .*found 5000000"),
         ("GRID, 1, , 1. 2. 3.\n=, *(1), 12)x\n", r"line 2: .*expected a field number from 3 to 10"),
         ("GRID, 1, , 1. 2. 3., 1 2 3 4 5 6\n", r"line 1: GRID: free-field line holds more fields"),
     ],

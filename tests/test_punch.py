@@ -602,3 +602,14 @@ def test_counter_step_words_are_exactly_the_steps_of_one():
     for k in (2, 3, 10, 11, 99, 100, 101, 1000):
         jump = w[k:] - w[:-k]
         assert not np.isin(jump, np.array(sorted(steps), dtype=np.uint64)).any(), k
+
+
+def test_overlong_mode_and_subcase_numbers_are_refused():
+    lines = _three_modes()
+    lines[6] += "9" * 40
+    with pytest.raises(ReadError, match=r"line 7: expected '\$EIGENVALUE = <real>  MODE = "):
+        punch.read(_text(lines))
+    lines = _three_modes()
+    lines[5] = "$SUBCASE ID = " + "1" * 40
+    with pytest.raises(ReadError, match=r"line 6: expected '\$SUBCASE ID = <integer>'"):
+        punch.read(_text(lines))

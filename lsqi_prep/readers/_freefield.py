@@ -35,8 +35,10 @@ WIDTH = 10
 
 _SEPARATORS = re.compile(r"[ ,]+")
 _BRACKETED = re.compile(r"\(([^()]*)\)")
-_INT = re.compile(r"[+-]?[0-9]+")
-_REPEAT = re.compile(r"=\(?([0-9]+)\)?")
+_INT = re.compile(r"[+-]?[0-9]{1,18}")
+_REPEAT = re.compile(r"=\(?([0-9]{1,18})\)?")
+#: Cards one '=(n)' may generate: more is taken for a damaged count, not a model.
+MAX_REPEAT = 1_000_000
 _INCREMENT = re.compile(r"\*\(?([^()]+?)\)?")
 _END = re.compile(r"%\(([^()]+)\)")
 _INDEXED = re.compile(r"([0-9]+)?\)(.*)")
@@ -209,8 +211,10 @@ class Cards:
             self._steps = steps
             return [_count_markers(card, above, 1) if steps else card]
         count = int(repeat.group(1))
-        if count < 1:
-            raise ValueError(f"{shown(first)} generates no card: expected a count of 1 or more")
+        if not 1 <= count <= MAX_REPEAT:
+            raise ValueError(
+                f"{shown(first)}: expected a count of cards from 1 to {MAX_REPEAT}, found {count}"
+            )
         if len(items) == 1:  # '=(n)' alone: the increments of the card above
             steps, card = dict(self._steps), list(above)
             if not steps:

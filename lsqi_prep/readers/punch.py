@@ -101,8 +101,8 @@ for _i, _c in enumerate(_TYPES):
 _MIX1 = np.uint64(0x9E3779B97F4A7C15)
 _MIX2 = np.uint64(0xBF58476D1CE4E5B9)
 
-_EIG = re.compile(r"\$EIGENVALUE\s*=\s*(\S+)\s+MODE\s*=\s*(\d+)\s*$", re.IGNORECASE)
-_SUBCASE = re.compile(r"\$SUBCASE ID\s*=\s*(-?\d+)", re.IGNORECASE)
+_EIG = re.compile(r"\$EIGENVALUE\s*=\s*(\S+)\s+MODE\s*=\s*(\d{1,9})\s*$", re.IGNORECASE)
+_SUBCASE = re.compile(r"\$SUBCASE ID\s*=\s*(-?\d{1,9})(?!\d)", re.IGNORECASE)
 _DATATYPES = (
     "EIGENVECTOR",
     "DISPLACEMENT",
