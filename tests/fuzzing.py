@@ -122,22 +122,24 @@ def corpus(real: Path | None, formats: Sequence[str] = FORMATS) -> list[Target]:
 
 def _companion(pch: Path) -> Path | None:
     """The f06 beside a punch file, when the pipeline pairs the two as they are."""
+    from lsqi_prep.prepare import attach_companion
+    from lsqi_prep.readers import read_eigenvalues
+
     f06 = pch.with_suffix(".f06")
     if not f06.is_file():
         return None
     try:
-        _attach(f06, pch)(read_all(pch)[0])
+        tables = read_eigenvalues(f06)
+        for ms in read_all(pch):
+            attach_companion(ms, tables, _spec(pch, f06))
     except LsqiError:
         return None
     return f06
 
 
-def _attach(eigenvalues: Path, source: Path):
-    """Generalized masses from a companion eigenvalue source, as the build attaches them."""
-    from lsqi_prep.build import attach_companion
-
-    spec = types.SimpleNamespace(eigenvalues=eigenvalues, source=source)
-    return lambda ms: attach_companion(ms, spec)
+def _spec(source: Path, eigenvalues: Path):
+    """What the companion step needs of a manifest's model spec."""
+    return types.SimpleNamespace(source=source, eigenvalues=eigenvalues, name=source.stem)
 
 
 def kinds(t: Target) -> Sequence[str]:
@@ -336,9 +338,11 @@ def _pair_grids(path: Path) -> np.ndarray:
 def _findings(t: Target, path: Path) -> collections.Counter:
     """How many errors and warnings of each code ``check`` reports on ``path`` (with the
     target's pair).  Codes are counted, not messages, whose figures change with the data."""
+    from lsqi_prep.check import _with_companion
     from lsqi_prep.check.config import load_config
     from lsqi_prep.check.findings import Collector
-    from lsqi_prep.check.modes import check_file, check_geometry
+    from lsqi_prep.check.modes import check_geometry, check_sets, read_for_check
+    from lsqi_prep.readers import read_eigenvalues
 
     cfg = load_config()
     out = Collector(cfg.severity)
@@ -348,9 +352,14 @@ def _findings(t: Target, path: Path) -> collections.Counter:
         sets = read_all(t.pair)
         for ms in sets:
             check_geometry(ms, read_geometry(path), None, out, file=str(path))
-    else:
-        companion = None if t.pair is None else _attach(t.pair, path)
-        check_file(path, out, cfg, companion=companion)
+    else:  # as check --manifest does, with the companion eigenvalue source of a punch file
+        contents = read_for_check(path, out)
+        if contents is not None:
+            sets = contents.sets
+            if t.pair is not None:
+                tables = tuple(read_eigenvalues(t.pair))
+                sets = tuple(_with_companion(ms, tables, _spec(path, t.pair), out) for ms in sets)
+            check_sets(str(path), sets, contents.tables, out, cfg)
     return collections.Counter(f.code for f in out.findings if f.severity in ("error", "warning"))
 
 
