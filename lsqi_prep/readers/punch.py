@@ -26,6 +26,16 @@ A punch file prints no generalized masses, so the mode sets come back with
 ``generalized_mass=None`` and ``normalization="unknown"``; the eigenvalue is the one on the
 ``$EIGENVALUE =`` header.
 
+A damaged file is refused, naming the line.  When line 1 has a card counter, every line must
+have one, each one more than the line before (restarting at 1 only on a ``$TITLE`` line):
+a lost, repeated or reordered line is a jump.  With or without one, a header that names no
+output (its ``$EIGENVECTOR`` line lost), a mode header without the ``$SUBCASE ID`` line the
+others have, a field the line ends inside, text past column 80 and a file that ends inside a
+line are refused; a mode with points the first mode of its subcase does not have (or the
+reverse) already was.  A file cut exactly at a block boundary looks complete: the companion
+eigenvalue table, which lists every computed vector, shows what is missing (see
+:func:`lsqi_prep.prepare.attach_companion`).
+
 A file is memory-mapped (its SHA-256 computed on a second thread meanwhile) and read in pieces of
 a few megabytes that end before a point line; each piece is seen as a character matrix (a view
 of the map when its lines are all of one length, as Nastran writes them) and its header lines
