@@ -17,6 +17,10 @@ COSMIC NASTRAN-95 (User's Manual section 2.4.1.2) also generates cards from the 
   ``)`` first on a line puts field 10 of the card above in field 1;
 - a continuation marker ``+a-n`` in field 1 or 10 counts up by one per generated card.
 
+MSC's replication writes ``*i`` and ``=n`` without brackets, in 8-column fields: a line of
+shorthands without commas whose items each lie within one 8-column field is split by columns,
+so that its blank fields stay fields.
+
 Fields are strings, as written; a generated real is written with full precision (NASTRAN-95
 rounds it into 8 characters).  The card above is the one before in the file, whatever its name,
 so every line is remembered; only lines that need it are split.

@@ -40,7 +40,7 @@ KNOWN = (
 )
 
 
-_INT = re.compile(r"[+-]?[0-9]+")
+_INT = re.compile(r"[+-]?[0-9]{1,18}")  # within int64
 # Bytes that are not UTF-8 come through the decoder as these (errors="surrogateescape").
 _ESCAPED = re.compile("[\udc80-\udcff]")
 
@@ -113,7 +113,7 @@ def _float(text, name, lineno, field):
 
 
 def _int(text, name, lineno, field):
-    if _INT.fullmatch(text) and len(text) <= 20:
+    if _INT.fullmatch(text):
         return int(text)
     raise ReadError(
         f"field {field!r}: expected an integer, found {shown(text)}", path=name, line=lineno
@@ -248,7 +248,7 @@ def _check_row_count(meta, rows, cut, name, hline) -> None:
     if "rows" not in meta:
         return
     count, cline = meta["rows"]
-    if not _INT.fullmatch(count) or len(count) > 20:
+    if not _INT.fullmatch(count):
         raise ReadError(
             f"'# rows:' expected the number of data rows, found {shown(count)}",
             path=name,
