@@ -26,6 +26,16 @@ A punch file prints no generalized masses, so the mode sets come back with
 ``generalized_mass=None`` and ``normalization="unknown"``; the eigenvalue is the one on the
 ``$EIGENVALUE =`` header.
 
+A damaged file is refused, naming the line.  When line 1 has a card counter, every line must
+have one, each one more than the line before (restarting at 1 only on a ``$TITLE`` line):
+a lost, repeated or reordered line is a jump.  With or without one, a header that names no
+output (its ``$EIGENVECTOR`` line lost), a mode header without the ``$SUBCASE ID`` line the
+others have, a field the line ends inside, text past column 80 and a file that ends inside a
+line are refused; a mode with points the first mode of its subcase does not have (or the
+reverse) already was.  A file cut exactly at a block boundary looks complete: the companion
+eigenvalue table, which lists every computed vector, shows what is missing (see
+:func:`lsqi_prep.prepare.attach_companion`).
+
 A file is memory-mapped (its SHA-256 computed on a second thread meanwhile) and read in pieces of
 a few megabytes that end before a point line; each piece is seen as a character matrix (a view
 of the map when its lines are all of one length, as Nastran writes them) and its header lines
@@ -49,13 +59,32 @@ import traceback
 
 import numpy as np
 
-from ..errors import ReadError, SelectionError, listed
+from ..errors import ReadError, SelectionError, listed, shown
 from ..modeset import ModeSet, Provenance
 from . import register
 from ._fortran import FortranFloatError, parse_char_matrix, parse_e18_words, parse_float
 
 #: Columns that hold data; 73-80 are the card counter.
 _DATA_COLS = 72
+_COUNTER_END = 80
+#: One more in column 80: the top byte of a counter's little-endian word.  Adding one to a
+#: counter ending in k nines (k = 1..7) adds one to the column before them (or makes it a "1"
+#: where it was blank) and takes 9 from each of them: those words are the carries.
+_COUNTER_STEP = np.uint64(1 << 56)
+
+
+def _carries() -> np.ndarray:
+    out = []
+    for k in range(1, 8):
+        nines = sum(9 << (8 * j) for j in range(8 - k, 8))
+        for up in (1, ord("1") - ord(" ")):
+            out.append(((up << (8 * (7 - k))) - nines) % (1 << 64))
+    return np.array(out, dtype=np.uint64)
+
+
+_COUNTER_CARRIES = _carries()
+_COUNTER_STEPS = {int(_COUNTER_STEP), *_COUNTER_CARRIES.tolist()}
+_POW8 = 10 ** np.arange(7, -1, -1, dtype=np.int64)
 #: Value fields (0-based half-open column ranges) and their names on the two lines of a grid.
 _FIELD_START = 18
 _FIELD_W = 18
@@ -82,8 +111,8 @@ for _i, _c in enumerate(_TYPES):
 _MIX1 = np.uint64(0x9E3779B97F4A7C15)
 _MIX2 = np.uint64(0xBF58476D1CE4E5B9)
 
-_EIG = re.compile(r"\$EIGENVALUE\s*=\s*(\S+)\s+MODE\s*=\s*(\d+)\s*$", re.IGNORECASE)
-_SUBCASE = re.compile(r"\$SUBCASE ID\s*=\s*(-?\d+)", re.IGNORECASE)
+_EIG = re.compile(r"\$EIGENVALUE\s*=\s*(\S+)\s+MODE\s*=\s*(\d{1,9})\s*$", re.IGNORECASE)
+_SUBCASE = re.compile(r"\$SUBCASE ID\s*=\s*(-?\d{1,9})(?!\d)", re.IGNORECASE)
 _DATATYPES = (
     "EIGENVECTOR",
     "DISPLACEMENT",
@@ -100,6 +129,8 @@ _DATATYPES = (
     "GRID POINT FORCE BALANCE",
     "ELEMENT STRAIN ENERGIES",
 )
+# What a line naming the output can hold: Nastran writes upper case labels.
+_LABEL_TEXT = re.compile(r"[A-Z][A-Z0-9 ()/,.=:'*+-]*")
 _COMPLEX = {"REAL-IMAGINARY OUTPUT": "real-imaginary", "MAGNITUDE-PHASE OUTPUT": "magnitude-phase"}
 
 
@@ -139,9 +170,16 @@ class _Parser:
         self.hdr = _Header()
         self.segments: list[_Segment] = []
         self.modal = np.zeros(0, dtype=bool)
+        self.typeless: dict[int, list[str]] = {}  # segments whose header names no output
         self.cur = -1  # segment the next data line belongs to
         self.acc: list[tuple] = []  # per piece: (segment, point, type code, line, values)
         self.after: str | None = None
+        # Card counter (columns 73-80): None until line 1 says whether the file has one, then
+        # False (none) or True; ``count`` is (line, value) of the last counted line (value
+        # None after an overflowed counter).
+        self.counter: bool | None = None
+        self.cut: int | None = None  # the line the file ends in, with no line break
+        self.count: tuple[int, int | None] | None = None
 
     def error(self, message: str, line: int | None = None) -> ReadError:
         return ReadError(message, path=self.name, line=line)
@@ -152,7 +190,8 @@ class _Parser:
         self.after = after
         if not len(b):
             return
-        if b[-1] != _LF:
+        unterminated = b[-1] != _LF  # only the end of the file can be
+        if unterminated:
             b = memoryview(bytes(b) + b"\n")
         arr = np.frombuffer(b, dtype=np.uint8)
         ends = _line_ends(arr)
@@ -175,10 +214,118 @@ class _Parser:
         cand = np.flatnonzero((c0 == _SP) & (((w[:, 1] >> _U8) & _BYTE) == _SP))
         kind[cand[np.all(m[cand] == _SP, axis=1)]] = _K_BLANK
 
-        ctx = _Piece(b, starts, ends, lengths, m, kind, self.line0, flat, stride)
+        ctx = _Piece(b, starts, ends, lengths, m, kind, self.line0, flat, stride, flat is arr)
+        if self.counter is not False:
+            self._counters(ctx, arr)
         seg = self._headers(ctx)
-        self._data(ctx, seg)
+        self._data(ctx, seg, unterminated)
         self.line0 += n
+
+    # ------------------------------------------------------------------ card counter
+    def _counters(self, p: _Piece, arr: np.ndarray) -> None:
+        """Check that the card counter (columns 73-80) goes up by one from line to line.
+
+        Nastran numbers every punched card; a file whose first line has a counter must have
+        one on every line (entirely blank lines aside), each one more than the line before, or
+        restarting at 1 on a ``$TITLE`` line (punch files written one after the other).  A
+        jump means lines were lost (a cut or edited file), which the blocks alone may not
+        show.  Most steps change the last column only; the others are converted and checked.
+        The line after the piece is checked too, so that a lost line is reported before what
+        its loss does to the header above it.
+        """
+        n = p.kind.size
+        if p.uniform and p.lengths[0] >= _COUNTER_END:  # lines of one length: a strided view
+            w = np.array(
+                np.ndarray((n,), "<u8", buffer=arr, offset=_DATA_COLS, strides=(p.stride,))
+            )
+            rows = np.arange(n)
+        else:
+            has = p.lengths >= _COUNTER_END
+            blank = ~has & (p.kind == _K_BLANK)
+            blank[blank] = [not p.text(int(i)).strip() for i in np.flatnonzero(blank)]
+            rows = np.flatnonzero(~blank)  # every line but the entirely blank ones counts
+            w = np.zeros(rows.size, dtype=np.uint64)
+            ok = has[rows]
+            if ok.any():
+                slide = np.ndarray((arr.size - 7,), "<u8", buffer=arr, strides=(1,))
+                w[ok] = slide[p.starts[rows[ok]] + _DATA_COLS]
+        texts = {}  # counted line -> its text, for the few lines looked at
+        after = self.after
+        if after is not None and after.strip():
+            field = after[_DATA_COLS:_COUNTER_END].encode("latin-1", "replace").ljust(8, b"\0")
+            w = np.append(w, np.frombuffer(field, "<u8"))
+            rows = np.append(rows, n)
+            texts[w.size - 1] = after
+        if not rows.size:
+            return
+
+        def text(k: int) -> str:
+            if k not in texts:
+                texts[k] = p.text(int(rows[k]))
+            return texts[k]
+
+        if self.counter is None:
+            value, ok, _ = _counter_values(w[:1])
+            self.counter = bool(ok[0]) and rows[0] == 0
+            if not self.counter:
+                return
+            if value[0] != 1 and not _is_title(text(0)):
+                raise self.error(
+                    f"card counter (columns 73-80) is {value[0]} on the first line, expected 1 "
+                    f"(or a '$TITLE' line there): the start of the file is missing?",
+                    1,
+                )
+            self.count = (1, w[0])
+        # A step of one changes the counter's text in a way that depends only on how many
+        # nines it ends in (the step word): the other steps are converted and checked.
+        step = w[1:] - w[:-1]
+        odd = np.flatnonzero(step != _COUNTER_STEP)
+        odd = odd[~np.isin(step[odd], _COUNTER_CARRIES)] + 1
+        if p.line0 + rows[0] and (int(w[0]) - int(self.count[1])) % 2**64 not in _COUNTER_STEPS:
+            odd = np.concatenate(([0], odd))  # the piece's first line, after the last one
+        if odd.size:
+            value, ok, star = _counter_values(w[odd])
+            prev = np.where(odd > 0, w[np.maximum(odd - 1, 0)], self.count[1])
+            pvalue, pok, pstar = _counter_values(prev)
+            bad = ~star & (~ok | ~pstar & pok & (value != pvalue + 1))
+            for k in np.flatnonzero(bad).tolist():
+                c = int(odd[k])
+                if ok[k] and value[k] == 1 and _is_title(text(c)):
+                    continue  # a punch file appended to another one
+                raise self._counter_error(
+                    text(c),
+                    p.line0 + int(rows[c]) + 1,
+                    int(value[k]) if ok[k] else None,
+                    int(pvalue[k]),
+                    p.line0 + int(rows[c - 1]) + 1 if c > 0 else self.count[0],
+                )
+        last = w.size - 1 - (after is not None and after.strip() != "")
+        if last >= 0:
+            self.count = (p.line0 + int(rows[last]) + 1, w[last])
+
+    def _counter_error(self, text: str, line: int, value, before: int, before_line: int):
+        expected = before + 1
+        if value is None and len(text) < _COUNTER_END:
+            what = (
+                f"expected {expected} there (one more than on line {before_line}), found a "
+                f"line of only {len(text)} characters (truncated?)"
+            )
+        elif value is None:
+            what = (
+                f"expected {expected} (one more than on line {before_line}), found "
+                f"{text[_DATA_COLS:_COUNTER_END]!r}"
+            )
+        elif value > expected:
+            what = (
+                f"jumps from {before} on line {before_line} to {value}, expected {expected}: "
+                f"{value - expected} card(s) missing or out of order (a cut or edited file?)"
+            )
+        else:
+            what = (
+                f"goes from {before} on line {before_line} to {value}, expected {expected}: "
+                "cards repeated or out of order (an edited file?)"
+            )
+        return self.error(f"card counter (columns 73-80) {what}", line)
 
     def _headers(self, p: _Piece) -> np.ndarray:
         """Interpret the header runs of a piece; the segment of every line of it."""
@@ -231,7 +378,7 @@ class _Parser:
             elif key.startswith("SUBCASE ID"):
                 mt = _SUBCASE.match(s)
                 if mt is None:
-                    raise self.error(f"expected '$SUBCASE ID = <integer>', found {s!r}", ln)
+                    raise self.error(f"expected '$SUBCASE ID = <integer>', found {shown(s)}", ln)
                 h.subcase, said = int(mt.group(1)), True
             elif key.startswith("EIGENVALUE"):
                 h.eig, said = (ln, s), True
@@ -240,12 +387,20 @@ class _Parser:
             elif key.startswith(("ELEMENT ID", "ELEMENT TYPE", "FREQUENCY", "TIME", "PUNCHED")):
                 said = True
             elif h.datatype is None and (h.after_label or key.startswith(_DATATYPES)):
+                if not _LABEL_TEXT.fullmatch(s[1:].lstrip()):
+                    raise self.error(
+                        "expected a line naming the output (such as '$EIGENVECTOR' or "
+                        f"'$DISPLACEMENTS') after '$LABEL', found {shown(s)}",
+                        ln,
+                    )
                 h.datatype, said = key, True
         if not said:
             return  # a comment run: the data after it continue the current segment
         self._close(lines[0])
         self.segments.append(self._segment(lines[0][0]))
         self.cur = len(self.segments) - 1
+        if self.hdr.datatype is None:
+            self.typeless[self.cur] = [text for _, text in lines]
 
     def _segment(self, line: int) -> _Segment:
         h = self.hdr
@@ -256,8 +411,9 @@ class _Parser:
             ln, s = h.sort2
             if eigvec or h.eig is not None or not re.search("FREQUENCY|TIME", s.upper()):
                 raise self.error(
-                    f"SORT2 output ({s.strip()!r}) is not supported: expected SORT1 blocks, one "
-                    "per mode with '$EIGENVALUE = ... MODE = n' (request DISP(PUNCH,SORT1))",
+                    f"SORT2 output ({shown(s.strip())}) is not supported: expected SORT1 "
+                    "blocks, one per mode with '$EIGENVALUE = ... MODE = n' (request "
+                    "DISP(PUNCH,SORT1))",
                     ln,
                 )
         modal = vector and (eigvec or h.eig is not None)
@@ -266,7 +422,7 @@ class _Parser:
         if h.output == "complex":
             ln, s = h.output_line
             raise self.error(
-                f"complex eigenvectors ({s.strip()!r}) are not supported: expected "
+                f"complex eigenvectors ({shown(s.strip())}) are not supported: expected "
                 "'$REAL OUTPUT' (real modes, e.g. SOL 103); complex modes (SOL 107/110) cannot "
                 "be read as a real mode set",
                 ln,
@@ -285,13 +441,13 @@ class _Parser:
         mt = _EIG.match(s)
         if mt is None:
             raise self.error(
-                f"expected '$EIGENVALUE = <real>  MODE = <integer>', found {s.strip()!r}", ln
+                f"expected '$EIGENVALUE = <real>  MODE = <integer>', found {shown(s.strip())}", ln
             )
         try:
             eig = parse_float(mt.group(1))
         except FortranFloatError:
             raise self.error(
-                f"eigenvalue: expected a real number, found {mt.group(1)!r}", ln
+                f"eigenvalue: expected a real number, found {shown(mt.group(1))}", ln
             ) from None
         return _Segment(True, dt, line, h.subcase, int(mt.group(2)), eig)
 
@@ -301,15 +457,31 @@ class _Parser:
             return
         s = self.segments[self.cur]
         if s.modal and not s.has_data:
-            what = "end of file" if found is None else repr(found[1].rstrip())
+            what = "end of file" if found is None else shown(found[1].rstrip())
             raise self.error(
                 f"truncated block: the header of mode {s.mode} (line {s.line}) is followed by "
                 f"no point lines; expected '<point id>  G  <T1> <T2> <T3>' lines, found {what}",
                 None if found is None else found[0],
             )
 
+    def _same_header_lines(self) -> None:
+        """Refuse mode blocks with a ``$SUBCASE ID`` line beside blocks without one: Nastran
+        writes it in every block or in none, so one missing is a deleted line, and its mode
+        would be read into another subcase."""
+        modal = [s for s in self.segments if s.modal]
+        with_id = [s for s in modal if s.subcase is not None]
+        if not with_id or len(with_id) == len(modal):
+            return
+        lone = next(s for s in modal if s.subcase is None)
+        raise self.error(
+            f"the header of mode {lone.mode} has no '$SUBCASE ID' line, but the header at line "
+            f"{with_id[0].line} has one (subcase {with_id[0].subcase}): expected one in every "
+            "mode's header or in none (header lines deleted?)",
+            lone.line,
+        )
+
     # ------------------------------------------------------------------ data lines
-    def _data(self, p: _Piece, seg: np.ndarray) -> None:
+    def _data(self, p: _Piece, seg: np.ndarray, unterminated: bool) -> None:
         kind = p.kind
         n = kind.size
         data = (kind == _K_POINT) | (kind == _K_CONT)
@@ -317,9 +489,24 @@ class _Parser:
         if before.size:
             i = int(before[0])
             raise self.error(
-                f"expected a '$TITLE' header line before the data, found {p.text(i)!r}",
+                f"expected a '$TITLE' header line before the data, found {shown(p.text(i))}",
                 p.line0 + i + 1,
             )
+        if self.typeless:
+            hit = np.flatnonzero(data & np.isin(seg, list(self.typeless)))
+            if hit.size:
+                i = int(hit[0])
+                g = int(seg[i])
+                s = self.segments[g]
+                heads = ", ".join(
+                    "$" + t[1:_DATA_COLS].split("=", 1)[0].strip() for t in self.typeless[g]
+                )
+                raise self.error(
+                    f"the header at line {s.line} ({heads}) names no output: expected a line "
+                    "such as '$EIGENVECTOR' or '$DISPLACEMENTS' after '$LABEL' before the data "
+                    "lines (header lines deleted?)",
+                    p.line0 + i + 1,
+                )
         modal = np.zeros(n, dtype=bool)
         if self.modal.size:
             modal[data] = self.modal[seg[data]]
@@ -340,6 +527,9 @@ class _Parser:
                 f"found a '-CONT-' line after {prev}; expected it after a point line",
                 p.line0 + i + 1,
             )
+        self._line_lengths(p, modal)
+        if unterminated and (modal[-1] or kind[-1] == _K_BLANK):
+            self.cut = p.line0 + n  # refused once nothing more particular is found
         rows = np.flatnonzero(modal & (kind == _K_POINT))
         if rows.size == 0:
             return
@@ -353,9 +543,9 @@ class _Parser:
             t = _TYPES[code[k]]
             if ncont[k] == 0:
                 if i + 1 < n:
-                    found = repr(p.text(i + 1))
+                    found = shown(p.text(i + 1))
                 else:
-                    found = "end of file" if self.after is None else repr(self.after)
+                    found = "end of file" if self.after is None else shown(self.after)
                 raise self.error(
                     f"missing '-CONT-' line: expected R1 R2 R3 of grid point {pid[k]} on the "
                     f"next line, found {found}",
@@ -394,10 +584,35 @@ class _Parser:
                 i = int(rows[k]) + 1
             raise self.error(
                 f"point {pid[k]} is of type {_TYPES[code[k]]}: expected one value (T1), found "
-                f"others in {p.text(i)!r}",
+                f"others in {shown(p.text(i))}",
                 p.line0 + i + 1,
             )
         self.acc.append((segs, pid, code, p.line0 + rows + 1, vals))
+
+    def _line_lengths(self, p: _Piece, modal: np.ndarray) -> None:
+        """Refuse mode-shape lines with text past column 80 (a punched card has 80)."""
+        if p.uniform:
+            width = int(p.lengths[0]) - _COUNTER_END
+            if width <= 0:
+                return
+            past = np.ndarray(
+                (p.kind.size, width),
+                np.uint8,
+                buffer=p.flat,
+                offset=_COUNTER_END,
+                strides=(p.stride, 1),
+            )
+            long = np.flatnonzero(modal & np.any(past != _SP, axis=1)).tolist()
+        else:
+            long = np.flatnonzero(p.lengths > _COUNTER_END)
+            long = [i for i in long[modal[long]].tolist() if p.text(i)[_COUNTER_END:].strip()]
+        if long:
+            text = p.text(long[0])
+            raise self.error(
+                f"expected at most 80 columns (72 of data and the card counter), found "
+                f"{len(text)} characters: {shown(text, 100)} (a damaged line?)",
+                p.line0 + long[0] + 1,
+            )
 
     def _ids(self, p: _Piece, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Point ids (columns 1-10) and type codes (column 18) of point lines."""
@@ -440,7 +655,7 @@ class _Parser:
                 what = f"columns 11-17: expected blanks, found {text[10:17]!r}"
             else:
                 what = f"column 18: expected point type G, S or E, found {text[17:18]!r}"
-            raise self.error(f"{what} (line {text!r})", p.line0 + i + 1)
+            raise self.error(f"{what} (line {shown(text)})", p.line0 + i + 1)
         return pid, code
 
     def _values(self, p: _Piece, rows, pid, code, which: int, vals, ok) -> np.ndarray:
@@ -464,6 +679,13 @@ class _Parser:
         missing = np.flatnonzero(blank & need)
         if missing.size:
             raise self._field_error(p, rows, pid, which, int(bad[missing[0]]), "a blank field")
+        # A field the line ends inside was cut (Nastran's fields are right-aligned, so a line
+        # without its trailing blanks still ends where its last field does).
+        cut = ~blank & (p.lengths[rows[bad // 3]] < _FIELD_START + (bad % 3 + 1) * _FIELD_W)
+        if cut.any():
+            k = int(np.flatnonzero(cut)[0])
+            text = f[k].tobytes().decode("latin-1").strip()
+            raise self._field_error(p, rows, pid, which, int(bad[k]), shown(text))
         flat = out.reshape(-1)
         flat[bad[blank]] = 0.0
         take = np.flatnonzero(~blank)
@@ -471,7 +693,7 @@ class _Parser:
             flat[bad[take]] = parse_char_matrix(f[take])
         except FortranFloatError as e:
             j = int(bad[take[e.index]])
-            raise self._field_error(p, rows, pid, which, j, repr(e.text)) from None
+            raise self._field_error(p, rows, pid, which, j, shown(e.text)) from None
         return out
 
     def _field_error(self, p, rows, pid, which, j, found) -> ReadError:
@@ -504,6 +726,13 @@ class _Parser:
     # ------------------------------------------------------------------ assembly
     def finish(self, prov: Provenance) -> list[ModeSet]:
         self._close(None)
+        self._same_header_lines()
+        if self.cut is not None:
+            raise self.error(
+                "the file ends in this line, without a line break: expected every line to end "
+                "with one, as Nastran writes them (the file was cut short?)",
+                self.cut,
+            )
         modes: dict[tuple, dict] = {}
         for sid, s in enumerate(self.segments):
             if not s.modal:
@@ -643,6 +872,22 @@ class _Parser:
         )
 
 
+def _counter_values(words: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Card counters given as 8-byte words (columns 73-80): their values, where each is a
+    right-aligned integer, and where it overflowed (eight asterisks)."""
+    b = np.ascontiguousarray(words, dtype="<u8").view(np.uint8).reshape(-1, 8)
+    d = b - np.uint8(ord("0"))  # wraps below '0', so "is a digit" is d <= 9
+    dig = d <= 9
+    lead = np.cumsum(dig, axis=1) == 0  # the columns before the first digit
+    ok = dig[:, -1] & np.all(dig | lead & (b == _SP), axis=1)
+    value = np.where(dig, d, 0).astype(np.int64) @ _POW8
+    return value, ok, np.all(b == ord("*"), axis=1)
+
+
+def _is_title(text: str) -> bool:
+    return text[:1] == "$" and text[1:].lstrip().upper().startswith("TITLE")
+
+
 def _fill(shapes: np.ndarray, cols: list, mask: np.ndarray, per_point: np.ndarray) -> None:
     """Write each mode's (points, 6) values (rows ``idx`` of them, in order) into its column
     of ``shapes``, the DOFs of ``mask``; a band of points at a time: each mode's band is
@@ -677,6 +922,7 @@ class _Piece:
     line0: int
     flat: np.ndarray  # the 1-d array ``m`` lies in, row ``i`` at ``i * stride``
     stride: int
+    uniform: bool  # lines of one length: ``m`` is a view of the text
 
     def text(self, i: int) -> str:
         return bytes(self.b[self.starts[i] : self.ends[i]]).decode("latin-1")
