@@ -15,6 +15,7 @@ Example
 
 from __future__ import annotations
 
+import bisect
 import math
 from pathlib import Path
 from typing import NamedTuple
@@ -265,6 +266,26 @@ class Table:
             raise SelectionError(
                 f"{self.path}: no model {name!r}; the table holds {self.models}"
             ) from None
+
+    def model_at(self, time: float) -> Model:
+        """The model active at flight time ``time`` (s).
+
+        Each model holds from its own time until the next model's: the active model is the
+        last one, in table order, whose time is ``<= time``, so at exactly a switch time the
+        new model is active.  Before the first model's time the first model is active, after
+        the last model's time the last one.  ``schemas/runtime-guide.md`` states the same rule.
+        """
+        t = float(time)
+        if math.isnan(t):
+            raise SelectionError("time: expected a flight time in s, found nan")
+        models = list(self._models.values())
+        i = bisect.bisect_right([m.time for m in models], t)
+        return models[max(i - 1, 0)]
+
+    def switch_times(self) -> list[tuple[float, str, str]]:
+        """The planned switches ``(time, from, to)``, one per planned transition, in the
+        table's order; the time is the target's flight time, when :meth:`model_at` changes."""
+        return [(self._models[b].time, a, b) for a, b, _ in self.transitions]
 
     def planned_retention(self, src: str, dst: str):
         """The energy retention the manifest planned for ``src -> dst`` (None if unplanned)."""
