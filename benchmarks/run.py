@@ -2,8 +2,9 @@
 
 Prints, in order: GSVD factor times (106 x 16, the paper's size, and 3000 x 100), the median
 time of ``Transition.apply`` at the paper's size (53 gridpoints x 2 lateral components, 16
-modes), the build time per model of the bundled sample set, and then the reader and gridpoint
-selection benchmarks (``benchmarks/bench_*.py``).  Set ``LSQI_BENCH_QUICK=1`` for small sizes.
+modes), the build time per model of the bundled sample set, and then the reader, C runtime and
+gridpoint selection benchmarks (``benchmarks/bench_*.py``).  Set ``LSQI_BENCH_QUICK=1`` for small
+sizes.
 """
 
 from __future__ import annotations
@@ -228,6 +229,10 @@ def main() -> int:
     mod = _load_bench("bench_dispersions")
     if mod is not None:
         _print_dict("bench_dispersions (a dispersed set, whole runs):", mod.run())
+    with tempfile.TemporaryDirectory() as tmp:
+        mod = _load_bench("bench_c")
+        if mod is not None:
+            _print_dict("C runtime (runtimes/c):", mod.run(Path(tmp)))
     mod = _load_bench("bench_select")
     if mod is not None:
         _print_dict(

@@ -597,11 +597,12 @@ struct lsqi_transition {
     double rho_v, rho_t;
     const double *om2_src; /* ks: omega_src^2 */
     const double *om_dst;  /* kd */
+    /* Matrices by columns: */
     const double *Wd, *Wv; /* kd x ks: U^T S_rows of the displacement and velocity sets */
     const double *Xd, *Xv; /* kd x kd */
     const double *P;       /* kd x ks: X_v diag(1/c_v) W_v, the pinv matrix */
-    const double *S;       /* m x ks: source shapes at the target's DOFs */
-    const double *A;       /* m x kd: target shapes */
+    const double *R;       /* rq x (kd + ks): R of [A, S_rows] = Q R, rq = min(m, kd + ks) */
+    int rq;
     secular disp, vel;
     void *block;           /* every array above lives in this one allocation */
 };
@@ -709,6 +710,31 @@ static lsqi_status match_dofs(const model *src, const model *dst, int *rows, lsq
                 src->name, missing, list, missing > 10 ? ", ..." : "");
 }
 
+/*
+ * Householder QR of M (m x n, by columns) in place: afterwards rows 0 .. min(m, n) - 1 of its
+ * upper triangle are R of M = Q R (the rest is scratch).  Householder QR is backward stable
+ * column by column, so ||R z|| is ||M z|| to rounding of the order of sum_j ||M_j|| |z_j| eps.
+ */
+static void householder_r(double *M, int m, int n) {
+    for (int j = 0; j < n && j < m; ++j) {
+        double *v = M + (size_t)j * m + j, norm = 0.0;
+        int len = m - j;
+        for (int i = 0; i < len; ++i) norm += v[i] * v[i];
+        norm = sqrt(norm);
+        if (norm == 0.0) continue;
+        double alpha = v[0] > 0.0 ? -norm : norm; /* H x = alpha e_1, without cancellation */
+        v[0] -= alpha;
+        double half = -alpha * v[0]; /* v^T v / 2 */
+        for (int k = j + 1; k < n; ++k) {
+            double *y = M + (size_t)k * m + j, w = 0.0;
+            for (int i = 0; i < len; ++i) w += v[i] * y[i];
+            w /= half;
+            for (int i = 0; i < len; ++i) y[i] -= w * v[i];
+        }
+        v[0] = alpha;
+    }
+}
+
 lsqi_status lsqi_transition_new(const lsqi_table *table, const char *from, const char *to,
                                 lsqi_method method, const double *energy_retention,
                                 lsqi_transition **out, lsqi_error *err) {
@@ -751,20 +777,24 @@ lsqi_status lsqi_transition_new(const lsqi_table *table, const char *from, const
 
     lsqi_transition *tr = calloc(1, sizeof *tr);
     int *rows = malloc((size_t)m * sizeof *rows);
+    double *M = malloc((size_t)m * (size_t)(kd + ks) * sizeof *M); /* [A, S_rows], then QR */
     int nd = count_elastic(&dst->displacement, kd), nv = count_elastic(&dst->velocity, kd);
+    int n = kd + ks, rq = m < n ? m : n;
     size_t doubles = (size_t)ks + (size_t)kd + 3 * (size_t)kd * (size_t)ks +
-                     2 * (size_t)kd * (size_t)kd + (size_t)m * ((size_t)ks + (size_t)kd) +
+                     2 * (size_t)kd * (size_t)kd + (size_t)rq * (size_t)n +
                      secular_doubles(kd, nd) + secular_doubles(kd, nv);
     size_t bytes = doubles * sizeof(double) + (size_t)(nd + nv) * sizeof(int) + strlen(from) +
                    strlen(to) + 2;
-    if (tr == NULL || rows == NULL || (tr->block = malloc(bytes)) == NULL) {
+    if (tr == NULL || rows == NULL || M == NULL || (tr->block = malloc(bytes)) == NULL) {
         free(rows);
+        free(M);
         lsqi_transition_free(tr);
         return fail(err, LSQI_E_MEMORY, "lsqi_transition_new: out of memory");
     }
     lsqi_status st = match_dofs(src, dst, rows, err);
     if (st != LSQI_OK) {
         free(rows);
+        free(M);
         lsqi_transition_free(tr);
         return st;
     }
@@ -774,38 +804,52 @@ lsqi_status lsqi_transition_new(const lsqi_table *table, const char *from, const
     double *Wd = carve(&cv, (size_t)kd * ks), *Wv = carve(&cv, (size_t)kd * ks);
     double *P = carve(&cv, (size_t)kd * ks);
     double *Xd = carve(&cv, (size_t)kd * kd), *Xv = carve(&cv, (size_t)kd * kd);
-    double *S = carve(&cv, (size_t)m * ks), *A = carve(&cv, (size_t)m * kd);
+    double *R = carve(&cv, (size_t)rq * n);
     double *sec = carve(&cv, secular_doubles(kd, nd) + secular_doubles(kd, nv));
     int *elastic = (int *)(void *)cv.next;
     char *names = (char *)(elastic + nd + nv);
 
+    /* Every matrix of a transition is stored by columns (M[j * rows + i]), so that apply's
+     * products run down contiguous columns, several rows at a time. */
     for (int j = 0; j < ks; ++j) om2[j] = src->omega[j] * src->omega[j];
     memcpy(om, dst->omega, (size_t)kd * sizeof *om);
-    for (int i = 0; i < m; ++i)
-        memcpy(S + (size_t)i * ks, src->shapes + (size_t)rows[i] * ks, (size_t)ks * sizeof *S);
-    memcpy(A, dst->shapes, (size_t)m * kd * sizeof *A);
-    memcpy(Xd, dst->displacement.X, (size_t)kd * kd * sizeof *Xd);
-    memcpy(Xv, dst->velocity.X, (size_t)kd * kd * sizeof *Xv);
+    double *A = M, *S = M + (size_t)m * kd; /* by columns */
+    for (int i = 0; i < m; ++i) {
+        for (int j = 0; j < kd; ++j) A[(size_t)j * m + i] = dst->shapes[(size_t)i * kd + j];
+        for (int j = 0; j < ks; ++j) S[(size_t)j * m + i] = src->shapes[(size_t)rows[i] * ks + j];
+    }
     free(rows);
-    /* W = U^T S (kd x ks) for both sets. */
+    for (int r = 0; r < kd; ++r)
+        for (int c = 0; c < kd; ++c) {
+            Xd[(size_t)c * kd + r] = dst->displacement.X[(size_t)r * kd + c];
+            Xv[(size_t)c * kd + r] = dst->velocity.X[(size_t)r * kd + c];
+        }
+    /* W = U^T S_rows (kd x ks) for both sets. */
     const double *Us[2] = {dst->displacement.U, dst->velocity.U};
     double *Ws[2] = {Wd, Wv};
     for (int f = 0; f < 2; ++f)
-        for (int r = 0; r < kd; ++r)
-            for (int j = 0; j < ks; ++j) {
+        for (int j = 0; j < ks; ++j)
+            for (int r = 0; r < kd; ++r) {
                 double sum = 0.0;
-                for (int i = 0; i < m; ++i) sum += Us[f][(size_t)i * kd + r] * S[(size_t)i * ks + j];
-                Ws[f][(size_t)r * ks + j] = sum;
+                for (int i = 0; i < m; ++i) sum += Us[f][(size_t)i * kd + r] * S[(size_t)j * m + i];
+                Ws[f][(size_t)j * kd + r] = sum;
             }
-    /* pinv(A) = X C^-1 U^T for any GSVD of a full-column-rank A (A = U C X^-1): P = pinv(A) S,
-     * from the velocity set (the plain SVD), as lsqi_prep/runtime.py forms it. */
+    /* pinv(A) = X C^-1 U^T for any GSVD of a full-column-rank A (A = U C X^-1), so the pinv
+     * matrix is P = X_v diag(1/c_v) W_v, from the velocity set (the plain SVD of A), as
+     * lsqi_prep/runtime.py forms it. */
     const double *cvel = dst->velocity.c;
-    for (int i = 0; i < kd; ++i)
-        for (int j = 0; j < ks; ++j) {
+    for (int j = 0; j < ks; ++j)
+        for (int i = 0; i < kd; ++i) {
             double sum = 0.0;
-            for (int r = 0; r < kd; ++r) sum += Xv[(size_t)i * kd + r] * (Wv[(size_t)r * ks + j] / cvel[r]);
-            P[(size_t)i * ks + j] = sum;
+            for (int r = 0; r < kd; ++r)
+                sum += Xv[(size_t)r * kd + i] * (Wv[(size_t)j * kd + r] / cvel[r]);
+            P[(size_t)j * kd + i] = sum;
         }
+    /* The fit residuals through R: ||A x - S v|| = ||R [x; -v]||, ||S v|| = ||R[:, kd:] v||. */
+    householder_r(M, m, n);
+    for (int j = 0; j < n; ++j)
+        for (int i = 0; i < rq; ++i) R[(size_t)j * rq + i] = i <= j ? M[(size_t)j * m + i] : 0.0;
+    free(M);
     carver sc = {(char *)sec};
     secular_init(&tr->disp, &dst->displacement, kd, &sc, elastic);
     secular_init(&tr->vel, &dst->velocity, kd, &sc, elastic + nd);
@@ -824,10 +868,10 @@ lsqi_status lsqi_transition_new(const lsqi_table *table, const char *from, const
     tr->Xd = Xd;
     tr->Xv = Xv;
     tr->P = P;
-    tr->S = S;
-    tr->A = A;
+    tr->R = R;
+    tr->rq = rq;
     tr->info = (lsqi_transition_info){names, names + strlen(from) + 1, method, rho[0], rho[1],
-                                      ks, kd, m, kd + m};
+                                      ks, kd, m, kd + rq};
     *out = tr;
     return ok(err);
 }
@@ -913,12 +957,40 @@ static lsqi_status secular_solve(const secular *sp, double *y, double alpha, dou
     return LSQI_OK;
 }
 
-/* out (rows) = M (rows x cols, row-major) v */
-static void matvec(const double *M, int rows, int cols, const double *v, double *out) {
-    for (int i = 0; i < rows; ++i) {
-        const double *row = M + (size_t)i * cols;
+/* out[0..7] = rows i..i+7 of M v, M by columns with leading dimension ld: eight independent
+ * sums, in named variables so that they stay in registers (and the compiler may pair them in
+ * vector registers); each sum still adds its terms in column order. */
+static void block8(const double *M, int ld, int cols, const double *v, int i, double *out) {
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0, s4 = 0.0, s5 = 0.0, s6 = 0.0, s7 = 0.0;
+    for (int j = 0; j < cols; ++j) {
+        const double *c = M + (size_t)j * ld + i;
+        double x = v[j];
+        s0 += c[0] * x;
+        s1 += c[1] * x;
+        s2 += c[2] * x;
+        s3 += c[3] * x;
+        s4 += c[4] * x;
+        s5 += c[5] * x;
+        s6 += c[6] * x;
+        s7 += c[7] * x;
+    }
+    out[0] = s0;
+    out[1] = s1;
+    out[2] = s2;
+    out[3] = s3;
+    out[4] = s4;
+    out[5] = s5;
+    out[6] = s6;
+    out[7] = s7;
+}
+
+/* out (rows) = the first `rows` rows of M v, M by columns (leading dimension ld, cols). */
+static void matvec(const double *M, int ld, int rows, int cols, const double *v, double *out) {
+    int i = 0;
+    for (; i + 8 <= rows; i += 8) block8(M, ld, cols, v, i, out + i);
+    for (; i < rows; ++i) {
         double sum = 0.0;
-        for (int j = 0; j < cols; ++j) sum += row[j] * v[j];
+        for (int j = 0; j < cols; ++j) sum += M[(size_t)j * ld + i] * v[j];
         out[i] = sum;
     }
 }
@@ -928,18 +1000,18 @@ static double ratio(double after, double before) {
     return after / before;
 }
 
-/* ||A x - S v|| / ||S v|| (||A x - S v|| when S v = 0); b is m doubles of scratch. */
+/* ||A x - b|| / ||b|| with b = S_rows v (||A x - b|| when b = 0), from R of [A, S_rows]:
+ * u = R[:, kd:] v, w = R[:, :kd] x, ||b|| = ||u||, ||A x - b|| = ||w - u||.  `work` holds kd + rq
+ * doubles. */
 static double relative_residual(const lsqi_transition *tr, const double *x, const double *v,
-                                double *b) {
-    int m = tr->m;
-    matvec(tr->S, m, tr->ks, v, b);
-    double nb = 0.0, nr = 0.0;
-    for (int i = 0; i < m; ++i) nb += b[i] * b[i];
-    for (int i = 0; i < m; ++i) {
-        const double *row = tr->A + (size_t)i * tr->kd;
-        double sum = 0.0;
-        for (int j = 0; j < tr->kd; ++j) sum += row[j] * x[j];
-        double r = sum - b[i];
+                                double *work) {
+    int rq = tr->rq, kd = tr->kd;
+    double *u = work, *w = work + rq, nb = 0.0, nr = 0.0;
+    matvec(tr->R + (size_t)kd * rq, rq, rq, tr->ks, v, u);
+    matvec(tr->R, rq, kd, kd, x, w); /* rows kd.. of R[:, :kd] are 0 */
+    for (int i = 0; i < rq; ++i) {
+        double r = i < kd ? w[i] - u[i] : -u[i];
+        nb += u[i] * u[i];
         nr += r * r;
     }
     nb = sqrt(nb);
@@ -978,18 +1050,18 @@ lsqi_status lsqi_transition_apply(const lsqi_transition *tr, const double *eta,
     lsqi_case case_d = LSQI_CASE_NONE, case_v = LSQI_CASE_NONE;
     switch (tr->info.method) {
     case LSQI_METHOD_LSQI:
-        matvec(tr->Wd, kd, ks, eta, work);
+        matvec(tr->Wd, kd, kd, ks, eta, work);
         st = secular_solve(&tr->disp, work, sqrt(tr->rho_v * V0), &mu_d, &it_d, &case_d, err);
         if (st != LSQI_OK) return st;
-        matvec(tr->Xd, kd, kd, work, eta_new);
-        matvec(tr->Wv, kd, ks, eta_dot, work);
+        matvec(tr->Xd, kd, kd, kd, work, eta_new);
+        matvec(tr->Wv, kd, kd, ks, eta_dot, work);
         st = secular_solve(&tr->vel, work, sqrt(tr->rho_t * T0), &mu_v, &it_v, &case_v, err);
         if (st != LSQI_OK) return st;
-        matvec(tr->Xv, kd, kd, work, eta_dot_new);
+        matvec(tr->Xv, kd, kd, kd, work, eta_dot_new);
         break;
     case LSQI_METHOD_PINV:
-        matvec(tr->P, kd, ks, eta, eta_new);
-        matvec(tr->P, kd, ks, eta_dot, eta_dot_new);
+        matvec(tr->P, kd, kd, ks, eta, eta_new);
+        matvec(tr->P, kd, kd, ks, eta_dot, eta_dot_new);
         break;
     case LSQI_METHOD_DIRECT:
         memcpy(eta_new, eta, (size_t)kd * sizeof *eta_new);
@@ -1014,8 +1086,8 @@ lsqi_status lsqi_transition_apply(const lsqi_transition *tr, const double *eta,
             .kinetic_after = T1,
             .potential_ratio = ratio(V1, V0),
             .kinetic_ratio = ratio(T1, T0),
-            .displacement_residual = relative_residual(tr, eta_new, eta, work + kd),
-            .velocity_residual = relative_residual(tr, eta_dot_new, eta_dot, work + kd),
+            .displacement_residual = relative_residual(tr, eta_new, eta, work),
+            .velocity_residual = relative_residual(tr, eta_dot_new, eta_dot, work),
             .displacement_multiplier = mu_d,
             .velocity_multiplier = mu_v,
             .displacement_iterations = it_d,

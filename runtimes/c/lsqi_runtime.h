@@ -189,7 +189,7 @@ typedef struct {
     int source_modes;      /* k_src: length of eta, eta_dot */
     int target_modes;      /* k_dst: length of eta_new, eta_dot_new */
     int n_dofs;            /* m: the target's DOFs, where the fits are made */
-    int workspace_size;    /* doubles of `work` that lsqi_transition_apply needs: k_dst + m */
+    int workspace_size;    /* doubles of `work` apply needs: k_dst + min(m, k_dst + k_src) */
 } lsqi_transition_info;
 
 /*
