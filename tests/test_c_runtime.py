@@ -270,10 +270,8 @@ def test_the_vectors_cover_every_case(vectors):
             assert found == {"rigid-only", "inactive", "active"}, (name, fit, found)
         assert {c["method"] for c in cases} == set(runtime.METHODS)
         assert any(c["potential_before"] == 0 and c["kinetic_before"] == 0 for c in cases)
-        iterations = [
-            c["displacement_iterations"] for c in lsqi if c["displacement_case"] == "active"
-        ]
-        assert max(iterations) <= 15, name
+        iterations = [c[f"{fit}_iterations"] for fit in ("displacement", "velocity") for c in lsqi]
+        assert max(iterations) <= 15, name  # runtime-guide.md section 4 says so
         n = len(table.models)
         assert (
             len({(c["from"], c["to"]) for c in cases})
