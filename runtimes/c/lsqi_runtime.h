@@ -19,8 +19,8 @@
  *     ...
  *     lsqi_transition_free(tr);  lsqi_table_close(table);
  *
- * Threads and memory.  lsqi_table_open reads everything the runtime needs and closes the file,
- * so only lsqi_table_open touches HDF5 (the HDF5 library is not thread-safe in its default
+ * Threads and memory.  lsqi_table_open reads everything the runtime needs (every model's dofs,
+ * shapes, omega and factors) into memory and closes the file, so only it touches HDF5 (the HDF5 library is not thread-safe in its default
  * build: open tables from one thread at a time).  A table and a transition are never modified
  * after they are made: any number of threads may form transitions from one table and apply one
  * transition at the same time, each with its own state, outputs and workspace.
@@ -33,8 +33,8 @@
  * lsqi_status_name gives the code's name.  Nothing is printed (HDF5's own error printing is
  * switched off while a table is read, and restored).
  *
- * Array order.  Every matrix in this API and in the table is row-major (C order); vectors of
- * modes are in the model's mode order (the order of the table's `omega`).
+ * Vectors.  The API takes and gives vectors only: states of k doubles in the model's mode order
+ * (the order of the table's `omega`), eta and eta_dot as separate arrays.
  */
 #ifndef LSQI_RUNTIME_H
 #define LSQI_RUNTIME_H
@@ -77,7 +77,7 @@ typedef struct {
 const char *lsqi_status_name(lsqi_status status);
 
 /* ------------------------------------------------------------------------------------------ */
-/* Tables (guide section 1)                                                                   */
+/* Tables (guide sections 0 and 1)                                                           */
 
 typedef struct lsqi_table lsqi_table;
 
@@ -100,7 +100,7 @@ typedef struct {
 } lsqi_planned;
 
 /*
- * Open a table and read what the runtime needs (guide section 1): checks the root attribute
+ * Open a table and read what the runtime needs (guide section 0): checks the root attribute
  * `format` (LSQI_FORMAT_NAME) and `format_version` (three dot-separated decimal integers,
  * major LSQI_FORMAT_MAJOR), reads the model index, the planned transitions and, for every
  * model, dofs, shapes, omega and the factors U, c, s, X of both factor sets.  Every dataset it
@@ -125,13 +125,13 @@ const lsqi_planned *lsqi_table_planned(const lsqi_table *table, int index);
 /*
  * The retention the table plans for from -> to (the first planned entry of that pair) in
  * rho[0] (rho_V) and rho[1] (rho_T); returns 1.  A pair that is not planned gets 1 and 1 and
- * the call returns 0 (guide section 3).  Returns -1 when a name is not a model.
+ * the call returns 0 (guide section 1).  Returns -1 when a name is not a model.
  */
 int lsqi_table_planned_retention(const lsqi_table *table, const char *from, const char *to,
                                  double rho[2]);
 /*
- * The model active at flight time `time` (s), as an index (guide section 1, "Lookup by flight
- * time"): the last model, in table order, whose time is <= `time`, so each model holds from its
+ * The model active at flight time `time` (s), as an index (guide section 1, "The model of a
+ * flight time"): the last model, in table order, whose time is <= `time`, so each model holds from its
  * own time until the next model's, and at exactly a switch time the new model is active.
  * Before the first model's time it is model 0, after the last model's time the last model.
  * Returns -1 for a NaN time.
@@ -139,7 +139,7 @@ int lsqi_table_planned_retention(const lsqi_table *table, const char *from, cons
 int lsqi_table_model_at(const lsqi_table *table, double time);
 
 /* ------------------------------------------------------------------------------------------ */
-/* Transitions (guide sections 2 to 5)                                                        */
+/* Transitions (guide sections 2 to 6)                                                        */
 
 typedef enum {
     LSQI_METHOD_LSQI = 0, /* energy-constrained fits (sections 3 and 4) */
@@ -194,7 +194,8 @@ typedef struct {
 
 /*
  * Form the transition from -> to (guide section 2): match the target's DOFs in the source, form
- * W = U^T S_rows for both factor sets, the pinv matrix, and the root-find's constants.
+ * W = U^T S_rows for both factor sets, the pinv matrix, the root-find's constants, and for the
+ * fit residuals the R of a QR factorization of [A, S_rows].
  * `energy_retention` is NULL for the planned retention (1 and 1 when the pair is not planned),
  * or two fractions {rho_V, rho_T} in [0, 1] that override it.
  * On success *out is a transition to release with lsqi_transition_free; on failure NULL.
@@ -211,13 +212,13 @@ const lsqi_transition_info *lsqi_transition_describe(const lsqi_transition *tr);
  *   eta, eta_dot          (k_src) generalized coordinates and rates in the source basis
  *   eta_new, eta_dot_new  (k_dst) the new state in the target basis; must not overlap inputs
  *   work                  workspace_size doubles of scratch (contents on entry do not matter)
- *   diag                  the diagnostics, or NULL: then the residuals (the costliest part:
- *                         two products with the m x k shapes per fit) are not computed and the
- *                         new state is the same
+ *   diag                  the diagnostics, or NULL: then none are computed (which saves the
+ *                         residuals' products) and the new state is the same
  *
  * Allocates nothing; safe to call from several threads at once, on one transition or several,
  * as long as each call has its own outputs, work and diag.  A state value that is not finite is
- * refused (LSQI_E_STATE) before anything is written.
+ * refused (LSQI_E_STATE) before anything is written (the Python runtime does not check).  On
+ * any failure the outputs are not a state: do not use them.
  */
 lsqi_status lsqi_transition_apply(const lsqi_transition *tr, const double *eta,
                                   const double *eta_dot, double *eta_new, double *eta_dot_new,
