@@ -58,6 +58,9 @@ BUILDS = {"plain": ROOT / "build/c", "asan": ROOT / "build/c/asan", "tsan": ROOT
 #: lateral DOFs, so the fit could not see them.
 RIGID_KEPT = {"ids": [2, 3, 5, 6, *range(7, 15)], "keep_rigid": True}
 OVERRIDES = ((0.0, 0.0), (0.3, 0.6))
+#: The diagnostics' numbers, in the vector file's order: V0, V1, T0, T1, V1/V0, T1/T0, the two
+#: residuals, the two multipliers.
+VALUES = runtime.Diagnostics._fields[1:11]
 
 
 def _program(build: str, name: str) -> Path:
@@ -221,19 +224,7 @@ def write_vectors(table: runtime.Table, path: Path, seed: int) -> list[dict]:
                 res = tr.apply(eta, eta_dot)
                 d = res.diagnostics
                 r = "- -" if rho is None else f"{rho[0]!r} {rho[1]!r}"
-                numbers = [*eta, *eta_dot, *res.eta, *res.eta_dot]
-                numbers += [
-                    d.potential_before,
-                    d.potential_after,
-                    d.kinetic_before,
-                    d.kinetic_after,
-                    d.potential_ratio,
-                    d.kinetic_ratio,
-                    d.displacement_residual,
-                    d.velocity_residual,
-                    d.displacement_multiplier,
-                    d.velocity_multiplier,
-                ]
+                numbers = [*eta, *eta_dot, *res.eta, *res.eta_dot, *(getattr(d, f) for f in VALUES)]
                 scales = _rounding_scales(tr, eta, eta_dot, res)
                 lines.append(
                     f"{a} {b} {method} {r} {len(eta)} {len(res.eta)} "

@@ -218,14 +218,7 @@ def test_the_guide_gives_the_runtime_answers(table_path):
                 for mine, theirs in ((g["x"], res.eta), (g["xd"], res.eta_dot)):
                     scale = max(np.max(np.abs(theirs)), 1e-300)
                     assert np.max(np.abs(mine - theirs)) <= 1e-12 * scale, where
-                energies = (
-                    d.potential_before,
-                    d.potential_after,
-                    d.kinetic_before,
-                    d.kinetic_after,
-                    d.potential_ratio,
-                    d.kinetic_ratio,
-                )
+                energies = tuple(getattr(d, f) for f in runtime.Diagnostics._fields[1:7])
                 assert g["energies"] == pytest.approx(energies, rel=1e-12, abs=0), where
                 residuals = (d.displacement_residual, d.velocity_residual)
                 assert g["residuals"] == pytest.approx(residuals, rel=1e-12, abs=1e-15), where

@@ -217,7 +217,7 @@ const lsqi_transition_info *lsqi_transition_describe(const lsqi_transition *tr);
  *
  * Allocates nothing; safe to call from several threads at once, on one transition or several,
  * as long as each call has its own outputs, work and diag.  A state value that is not finite is
- * refused (LSQI_E_STATE) before anything is written (the Python runtime does not check).  On
+ * refused (LSQI_E_STATE) before anything is written, as the Python runtime refuses it.  On
  * any failure the outputs are not a state: do not use them.
  */
 lsqi_status lsqi_transition_apply(const lsqi_transition *tr, const double *eta,

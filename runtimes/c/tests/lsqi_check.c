@@ -283,16 +283,23 @@ static void compare_case(tally *t, const vcase *c, const lsqi_transition *tr, co
     }
 }
 
+/* The cases of `file` and the table they are for; an exit status other than 0 on failure. */
+static int open_cases(const char *table_path, const char *file, lsqi_table **t, vcase **cs,
+                      long *n) {
+    lsqi_error err;
+    if ((*cs = read_cases(file, n)) == NULL) return 2;
+    if (lsqi_table_open(table_path, t, &err) == LSQI_OK) return 0;
+    free_cases(*cs, *n);
+    return report(&err);
+}
+
 static int cmd_vectors(const char *table_path, const char *file) {
     long n = 0;
-    vcase *cs = read_cases(file, &n);
-    if (cs == NULL) return 2;
+    vcase *cs;
     lsqi_error err;
     lsqi_table *t;
-    if (lsqi_table_open(table_path, &t, &err) != LSQI_OK) {
-        free_cases(cs, n);
-        return report(&err);
-    }
+    int opened = open_cases(table_path, file, &t, &cs, &n);
+    if (opened != 0) return opened;
     tally tl = {0.0, 0.0, 0.0, 0, 0};
     long formed = 0;
     lsqi_transition *tr = NULL;
@@ -390,14 +397,11 @@ static void *thread_main(void *arg) {
 
 static int cmd_threads(const char *table_path, const char *file, int n_threads, int rounds) {
     long n = 0;
-    vcase *cs = read_cases(file, &n);
-    if (cs == NULL) return 2;
+    vcase *cs;
     lsqi_error err;
     lsqi_table *t;
-    if (lsqi_table_open(table_path, &t, &err) != LSQI_OK) {
-        free_cases(cs, n);
-        return report(&err);
-    }
+    int opened = open_cases(table_path, file, &t, &cs, &n);
+    if (opened != 0) return opened;
     lsqi_transition **trs = calloc((size_t)n, sizeof *trs);
     int status = 0, max_k = 1, max_work = 1;
     long formed = 0;
