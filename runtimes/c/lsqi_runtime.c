@@ -111,7 +111,8 @@ static void free_model(model *md) {
 
 void lsqi_table_close(lsqi_table *table) {
     if (table == NULL) return;
-    for (int i = 0; table->models != NULL && i < table->n_models; ++i) free_model(&table->models[i]);
+    for (int i = 0; table->models != NULL && i < table->n_models; ++i)
+        free_model(&table->models[i]);
     free(table->models);
     free(table->planned);
     free(table->version);
@@ -476,11 +477,12 @@ static lsqi_status read_index(reader *r, lsqi_table *t) {
     if (st == LSQI_OK && n < 1)
         st = fail(r->err, LSQI_E_LAYOUT, "%s: /model_names: the table holds no models", r->path);
     for (long i = 0; st == LSQI_OK && i < n; ++i) {
-        const char *bad = strlen(names[i]) == 0 || strlen(names[i]) > 255 ? "not 1 to 255 characters"
-                          : strchr(names[i], '/') != NULL ? "contains '/'"
-                          : strcmp(names[i], ".") == 0 || strcmp(names[i], "..") == 0
-                              ? "is '.' or '..'"
-                              : NULL;
+        size_t len = strlen(names[i]);
+        const char *bad = len == 0 || len > 255                ? "is not 1 to 255 characters"
+                          : strchr(names[i], '/') != NULL       ? "contains '/'"
+                          : strcmp(names[i], ".") == 0 ||
+                                  strcmp(names[i], "..") == 0 ? "is '.' or '..'"
+                                                                : NULL;
         for (long j = 0; bad == NULL && j < i; ++j)
             if (strcmp(names[i], names[j]) == 0) bad = "appears twice";
         if (bad != NULL)
@@ -622,7 +624,8 @@ lsqi_status lsqi_method_parse(const char *name, lsqi_method *out, lsqi_error *er
             *out = (lsqi_method)i;
             return ok(err);
         }
-    return fail(err, LSQI_E_ARGUMENT, "method: expected one of lsqi, pinv, direct, zero; found '%.100s'",
+    return fail(err, LSQI_E_ARGUMENT,
+                "method: expected one of lsqi, pinv, direct, zero; found '%.100s'",
                 name == NULL ? "(null)" : name);
 }
 
@@ -741,10 +744,11 @@ lsqi_status lsqi_transition_new(const lsqi_table *table, const char *from, const
     if (out == NULL) return fail(err, LSQI_E_ARGUMENT, "lsqi_transition_new: out is NULL");
     *out = NULL;
     if (table == NULL || from == NULL || to == NULL)
-        return fail(err, LSQI_E_ARGUMENT, "lsqi_transition_new: table, from and to must not be NULL");
+        return fail(err, LSQI_E_ARGUMENT,
+                    "lsqi_transition_new: table, from and to must not be NULL");
     if (lsqi_method_name(method) == NULL)
-        return fail(err, LSQI_E_ARGUMENT, "method: expected one of lsqi, pinv, direct, zero; found %d",
-                    (int)method);
+        return fail(err, LSQI_E_ARGUMENT,
+                    "method: expected one of lsqi, pinv, direct, zero; found %d", (int)method);
     int a = lsqi_table_find_model(table, from), b = lsqi_table_find_model(table, to);
     if (a < 0 || b < 0) {
         char names[240];
@@ -1022,8 +1026,8 @@ static double relative_residual(const lsqi_transition *tr, const double *x, cons
 static lsqi_status check_state(const double *v, int n, const char *name, lsqi_error *err) {
     for (int j = 0; j < n; ++j)
         if (!isfinite(v[j]))
-            return fail(err, LSQI_E_STATE, "state: expected finite values, found %g in %s[%d]", v[j],
-                        name, j);
+            return fail(err, LSQI_E_STATE, "state: expected finite values, found %g in %s[%d]",
+                        v[j], name, j);
     return LSQI_OK;
 }
 

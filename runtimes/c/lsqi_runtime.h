@@ -20,8 +20,9 @@
  *     lsqi_transition_free(tr);  lsqi_table_close(table);
  *
  * Threads and memory.  lsqi_table_open reads everything the runtime needs (every model's dofs,
- * shapes, omega and factors) into memory and closes the file, so only it touches HDF5 (the HDF5 library is not thread-safe in its default
- * build: open tables from one thread at a time).  A table and a transition are never modified
+ * shapes, omega and factors) into memory and closes the file, so only it touches HDF5 (the
+ * HDF5 library is not thread-safe in its default build: open tables from one thread at a
+ * time).  A table and a transition are never modified
  * after they are made: any number of threads may form transitions from one table and apply one
  * transition at the same time, each with its own state, outputs and workspace.
  * lsqi_transition_apply allocates nothing and has no static state: its scratch memory is the
@@ -131,10 +132,10 @@ int lsqi_table_planned_retention(const lsqi_table *table, const char *from, cons
                                  double rho[2]);
 /*
  * The model active at flight time `time` (s), as an index (guide section 1, "The model of a
- * flight time"): the last model, in table order, whose time is <= `time`, so each model holds from its
- * own time until the next model's, and at exactly a switch time the new model is active.
- * Before the first model's time it is model 0, after the last model's time the last model.
- * Returns -1 for a NaN time.
+ * flight time"): the last model, in table order, whose time is <= `time`, so each model holds
+ * from its own time until the next model's, and at exactly a switch time the new model is
+ * active.  Before the first model's time it is model 0, after the last model's time the last
+ * model.  Returns -1 for a NaN time.
  */
 int lsqi_table_model_at(const lsqi_table *table, double time);
 

@@ -267,7 +267,8 @@ static void compare_case(tally *t, const vcase *c, const lsqi_transition *tr, co
                           d->velocity_multiplier,
                           d->displacement_iterations,
                           d->velocity_iterations};
-    double n = (double)(lsqi_transition_describe(tr)->n_dofs + c->ks + c->kd + 8), u = DBL_EPSILON / 2;
+    double n = (double)(lsqi_transition_describe(tr)->n_dofs + c->ks + c->kd + 8);
+    double u = DBL_EPSILON / 2;
     t->gamma2 = 2.0 * n * u / (1.0 - n * u);
     compare_vector(t, c, "eta_new", x, c->x, c->kd, c->scale[0]);
     compare_vector(t, c, "eta_dot_new", xd, c->xd, c->kd, c->scale[1]);
