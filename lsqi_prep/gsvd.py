@@ -39,8 +39,10 @@ import scipy.linalg
 
 from .arrays import frozen
 from .errors import FactorArgumentError, NumericalError
+from .findings import Finding
 
 __all__ = [
+    "PROBE_SEED",
     "THRESHOLDS",
     "THRESHOLD_SOURCES",
     "TABLE_NAMES",
@@ -49,6 +51,7 @@ __all__ = [
     "GsvdFactors",
     "factor_checks",
     "gsvd_factors",
+    "threshold_values",
 ]
 
 _EPS = float(np.finfo(np.float64).eps)
@@ -104,29 +107,28 @@ TABLE_NAMES: Mapping[str, str] = MappingProxyType(
 )
 
 
-@dataclasses.dataclass(frozen=True)
-class Finding:
-    """One check that failed or deserves a warning.
+def threshold_values(overrides: Mapping[str, float] | None = None) -> dict[str, float]:
+    """:data:`THRESHOLDS` with some keys replaced; unknown keys are an error.
 
-    Attributes
+    Parameters
     ----------
-    code : str
-        Stable identifier, e.g. ``"u_orthonormality"``.
-    severity : str
-        ``"error"`` or ``"warning"``.
-    value : float
-        The measured quantity.
-    threshold : float
-        The limit it was held to (absolute, already scaled by tau or eps).
-    message : str
-        One sentence for a person.
-    """
+    overrides : mapping, optional
+        Some keys of :data:`THRESHOLDS` (e.g. from a ``check`` configuration).
 
-    code: str
-    severity: str
-    value: float
-    threshold: float
-    message: str
+    Raises
+    ------
+    FactorArgumentError
+        A key that :data:`THRESHOLDS` does not have.
+    """
+    th = dict(THRESHOLDS)
+    if overrides is not None:
+        unknown = sorted(set(overrides) - set(th))
+        if unknown:
+            raise FactorArgumentError(
+                f"thresholds: unknown key(s) {unknown}; expected some of {sorted(th)}"
+            )
+        th.update({key: float(v) for key, v in overrides.items()})
+    return th
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,6 +159,10 @@ class FactorChecks:
         ``100 * max(m, k) * eps`` (with the default ``tau_factor``).
     v_given : bool
         Whether V was available.
+    probes : int or None
+        None when every quantity was computed in full.  Otherwise ``u_orthonormality`` and
+        ``a_residual`` are lower bounds from this many random vectors (see
+        :func:`factor_checks`), and ``cond_a``, ``rank_a`` those of ``diag(c) X^-1``.
     """
 
     m: int
@@ -171,9 +177,14 @@ class FactorChecks:
     rank_a: int
     tau: float
     v_given: bool = True
+    probes: int | None = None
 
     def findings(self, thresholds: Mapping[str, float] | None = None) -> list[Finding]:
         """Compare the quantities with the MATH.md section 5 thresholds.
+
+        This is the one judgement of factors: ``build`` refuses to write, ``validate`` and
+        ``check`` report, and loading a table refuses, exactly the findings of severity
+        ``"error"`` listed here.
 
         Parameters
         ----------
@@ -183,35 +194,29 @@ class FactorChecks:
         Returns
         -------
         list of Finding
-            Empty when every check passes.
+            Empty when every check passes; ``value`` and ``threshold`` set on each.
         """
-        th = dict(THRESHOLDS)
-        if thresholds is not None:
-            unknown = sorted(set(thresholds) - set(th))
-            if unknown:
-                raise FactorArgumentError(
-                    f"thresholds: unknown key(s) {unknown}; expected some of {sorted(th)}"
-                )
-            th.update({key: float(v) for key, v in thresholds.items()})
+        th = threshold_values(thresholds)
         tau = th["tau_factor"] * max(self.m, self.k) * _EPS
         out: list[Finding] = []
+        probed = "" if self.probes is None else f" (at least; from {self.probes} random vectors)"
 
-        def limit(code, severity, value, threshold, what):
+        def limit(code, severity, value, threshold, what, note=""):
             # NaN counts as a failure: a check that could not be computed did not pass.
             if not (value <= threshold):
                 out.append(
                     Finding(
                         code,
                         severity,
-                        float(value),
-                        float(threshold),
-                        f"{what} = {value:.3g} exceeds {threshold:.3g}",
+                        f"{what} = {value:.3g}{note} exceeds {threshold:.3g}",
+                        value=float(value),
+                        threshold=float(threshold),
                     )
                 )
 
         orth = th["orthonormality_tau"] * tau
         res = th["residual_tau"] * tau
-        limit("u_orthonormality", "error", self.u_orthonormality, orth, "||U^T U - I||_F")
+        limit("u_orthonormality", "error", self.u_orthonormality, orth, "||U^T U - I||_F", probed)
         v_what = "||V^T V - I||_F" if self.v_given else "orthogonality of the columns of B X"
         limit("v_orthonormality", "error", self.v_orthonormality, orth, v_what)
         limit(
@@ -222,7 +227,12 @@ class FactorChecks:
             "max |c^2 + s^2 - 1|",
         )
         limit(
-            "a_residual", "error", self.a_residual, res, "||U^T A X - diag(c)||_F / (||A|| ||X||)"
+            "a_residual",
+            "error",
+            self.a_residual,
+            res,
+            "||U^T A X - diag(c)||_F / (||A|| ||X||)",
+            probed,
         )
         limit(
             "b_residual", "error", self.b_residual, res, "||V^T B X - diag(s)||_F / (||B|| ||X||)"
@@ -232,10 +242,10 @@ class FactorChecks:
                 Finding(
                     "rank_a",
                     "error",
-                    float(self.rank_a),
-                    float(self.k),
                     f"rank(A) = {self.rank_a}, expected k = {self.k}: the chosen DOFs "
                     "cannot distinguish all modes",
+                    value=float(self.rank_a),
+                    threshold=float(self.k),
                 )
             )
         if not (self.cond_a <= th["cond_a_fail"]):
@@ -385,6 +395,11 @@ def _gsvd(A: np.ndarray, w: np.ndarray):
     return U, c, s, X, V
 
 
+#: Seed of the random vectors of :func:`factor_checks` with ``probes``: a table gets the same
+#: verdict every time it is loaded.
+PROBE_SEED = 20120813
+
+
 def factor_checks(
     A: np.ndarray,
     w: np.ndarray,
@@ -393,10 +408,14 @@ def factor_checks(
     s: np.ndarray,
     X: np.ndarray,
     V: np.ndarray | None = None,
+    *,
+    probes: int | None = None,
 ) -> FactorChecks:
     """Compute the MATH.md section 5 quantities of GSVD factors of ``(A, diag(w))``.
 
-    Usable on factors read back from a file: nothing is assumed about how they were made.
+    Usable on factors read back from a file: nothing is assumed about how they were made, and
+    non-finite values give NaN or infinite quantities (which every check fails), never an
+    exception.
 
     Parameters
     ----------
@@ -410,6 +429,16 @@ def factor_checks(
     V : (k, k) float64, optional
         When absent (tables need not store it), ``B X`` is checked for orthogonal columns of
         norms ``s`` instead, which is what the existence of an orthogonal V means.
+    probes : int, optional
+        Skip every ``O(m k^2)`` product (what loading a large table must not pay for).  The two
+        quantities that involve ``m`` are estimated with this many random vectors ``z``:
+        ``max ||E z|| / ||z||`` over the vectors, for ``E = U^T U - I`` and
+        ``E = U^T A X - diag(c)`` (the latter divided by ``||A||_F ||X||_F``).  Each estimate
+        is at most the full quantity, so factors that pass in full pass with probes too,
+        while a wrong ``A``, ``U``, ``X`` or ``c`` fails with probability one.  ``cond_a`` and
+        ``rank_a`` are those of ``diag(c) X^-1`` (which the identity makes ``U^T A``), computed
+        from the singular values of ``X diag(1/c)``.  Everything of size ``k`` is computed in
+        full.  The vectors come from :data:`PROBE_SEED`.
 
     Returns
     -------
@@ -436,21 +465,36 @@ def factor_checks(
                 f"{name}: expected shape {shape} for A of shape {A.shape}, "
                 f"found {given[name].shape}"
             )
+    if probes is not None and (isinstance(probes, bool) or not int(probes) == probes >= 1):
+        raise FactorArgumentError(f"probes: expected a whole number >= 1, found {probes!r}")
 
     with np.errstate(all="ignore"):
-        sv_a = np.linalg.svd(A, compute_uv=False)
-        sv_x = np.linalg.svd(X, compute_uv=False)
-        norm_a = sv_a[0] if k else 0.0
-        norm_x = sv_x[0] if k else 0.0
-        norm_b = float(np.max(np.abs(w))) if k else 0.0
-        cond_a = _cond(sv_a)
-        cond_x = _cond(sv_x)
-        rank_a = int(np.count_nonzero(sv_a > norm_a * max(m, k) * _EPS)) if k else 0
-
         eye = np.eye(k)
-        u_orth = float(np.linalg.norm(U.T @ U - eye))
+        sv_x = _singular_values(X)
+        cond_x = _cond(sv_x)
+        norm_b = float(np.max(np.abs(w))) if k else 0.0
         unit = float(np.max(np.abs(c * c + s * s - 1.0))) if k else 0.0
-        a_res = float(np.linalg.norm(U.T @ (A @ X) - np.diag(c))) / (norm_a * norm_x)
+        if probes is None:
+            sv_a = _singular_values(A)
+            norm_a = sv_a[0] if k else 0.0
+            norm_x = sv_x[0] if k else 0.0
+            cond_a = _cond(sv_a)
+            rank_a = _rank(sv_a, max(m, k))
+            u_orth = float(np.linalg.norm(U.T @ U - eye))
+            a_res = float(np.linalg.norm(U.T @ (A @ X) - np.diag(c))) / (norm_a * norm_x)
+        else:
+            Z = np.random.default_rng(PROBE_SEED).standard_normal((k, int(probes)))
+            zn = np.linalg.norm(Z, axis=0)
+            norm_x = float(np.linalg.norm(X)) if k else 0.0
+            norm_af = float(np.linalg.norm(A)) if k else 0.0
+            # Singular values of diag(c) X^-1 are the reciprocals of those of X diag(1/c).
+            sv_inv = _singular_values(X / c)
+            sv_ca = 1.0 / sv_inv[::-1]
+            cond_a = _cond(sv_inv)
+            rank_a = _rank(sv_ca, max(m, k)) if np.all(np.isfinite(sv_ca)) else 0
+            u_orth = float(np.max(np.linalg.norm(U.T @ (U @ Z) - Z, axis=0) / zn))
+            r = np.linalg.norm(U.T @ (A @ (X @ Z)) - c[:, None] * Z, axis=0) / zn
+            a_res = float(np.max(r)) / (norm_af * norm_x)
         BX = w[:, None] * X
         if V is not None:
             v_orth = float(np.linalg.norm(V.T @ V - eye))
@@ -461,7 +505,8 @@ def factor_checks(
             Vh = BX[:, pos] / col[pos]
             v_orth = float(np.linalg.norm(Vh.T @ Vh - np.eye(Vh.shape[1])))
             b_abs = float(np.linalg.norm(col - s))
-        b_res = b_abs / (norm_b * norm_x) if norm_b > 0 else b_abs
+        norm_x2 = sv_x[0] if k else 0.0
+        b_res = b_abs / (norm_b * norm_x2) if norm_b > 0 else b_abs
     return FactorChecks(
         m=m,
         k=k,
@@ -475,12 +520,33 @@ def factor_checks(
         rank_a=rank_a,
         tau=THRESHOLDS["tau_factor"] * max(m, k) * _EPS,
         v_given=V is not None,
+        probes=None if probes is None else int(probes),
     )
+
+
+def _singular_values(M: np.ndarray) -> np.ndarray:
+    """Singular values, largest first; NaN when M holds non-finite values (no exception)."""
+    n = min(M.shape)
+    if not np.all(np.isfinite(M)):
+        return np.full(n, np.nan)
+    try:
+        return np.linalg.svd(M, compute_uv=False)
+    except np.linalg.LinAlgError:
+        return np.full(n, np.nan)
+
+
+def _rank(sv: np.ndarray, size: int) -> int:
+    """Numerical rank: singular values above ``sigma_1 * size * eps``."""
+    if sv.size == 0:
+        return 0
+    return int(np.count_nonzero(sv > sv[0] * size * _EPS))
 
 
 def _cond(sv: np.ndarray) -> float:
     if sv.size == 0:
         return 1.0
+    if not np.all(np.isfinite(sv)):
+        return math.nan
     if not sv[-1] > 0:
         return math.inf
     return float(sv[0] / sv[-1])

@@ -1,9 +1,9 @@
 # Layout of the lsqi-prep lookup table, format 1.
 #
-# This file is the one source of truth for the table: lsqi_prep/table.py writes, reads and
-# validates from it, and lsqi_prep/schema.py renders schemas/table-1.md from it (together with
-# schemas/runtime-guide.md).  Regenerate the documentation after any change:
-#     .venv/bin/python -m lsqi_prep.schema
+# This file is the one source of truth for the table: the package lsqi_prep/table/ writes, reads
+# and validates from it, and lsqi_prep/table/schema.py renders schemas/table-1.md from it
+# (together with schemas/runtime-guide.md).  Regenerate the documentation after any change:
+#     .venv/bin/python -m lsqi_prep.table
 #
 # Member keys
 #   name      HDF5 name of the attribute or dataset
@@ -19,7 +19,7 @@
 #   encoding  how a text field is stored: 'json' (JSON text in a string) or 'utf-8' (bytes, uint8)
 
 format: lsqi-prep-table
-version: "1.0.0"
+version: "1.1.0"
 title: lsqi-prep lookup table, format 1
 
 description: |
@@ -214,7 +214,7 @@ groups:
         shape: []
         units: ''
         required: true
-        value: "1.0.0"
+        value: "1.1.0"
         meaning: semantic version of the format ("MAJOR.MINOR.PATCH")
       - name: tool_version
         dtype: string
@@ -285,14 +285,33 @@ groups:
     description: A container with one group per model.
 
   - path: /models/{model}
-    description: One model (mode set) at the selected gridpoint DOFs.
+    description: >-
+      One model (mode set) at the selected gridpoint DOFs. Its own name and time (since 1.1.0)
+      tie the group to its entry of /model_names: a group renamed or moved is refused.
+    attributes:
+      - name: name
+        dtype: string
+        shape: []
+        units: ''
+        required: false
+        field: name
+        meaning: the model's name, equal to the group's name and its entry of /model_names (written since 1.1.0)
+      - name: time
+        dtype: <f8
+        shape: []
+        units: s
+        required: false
+        field: time
+        meaning: the model's flight time, equal to its entry of /model_times (written since 1.1.0)
     datasets:
       - name: dofs
         dtype: <i8
         shape: [m, 2]
         units: ''
         required: true
-        meaning: selected DOFs, (point id, component); component 1..6 = T1 T2 T3 R1 R2 R3, 0 for scalar points
+        meaning: >-
+          selected DOFs, (point id, component); component 1..6 = T1 T2 T3 R1 R2 R3, 0 for scalar
+          points; unique, and since 1.1.0 in ascending (point, component) order
       - name: point_ids
         dtype: <i8
         shape: [p]

@@ -30,9 +30,11 @@ def test_exit_code_decision():
     assert exit_code([_f("IO002-format")], strict=True) == 2
 
 
-def test_finding_refuses_unknown_codes_and_severities():
+def test_collector_refuses_unknown_codes_and_finding_unknown_severities():
     with pytest.raises(ValueError, match="registered codes"):
-        Finding("XX999-nope", "error", "m")
+        Collector().add("XX999-nope", "m")
+    with pytest.raises(ValueError, match="registered code"):
+        Collector().ran_on("f", ["XX999-nope"])
     with pytest.raises(ValueError, match="severity"):
         Finding("MS002-nonfinite", "fatal", "m")
 

@@ -18,10 +18,9 @@ import pytest
 
 from lsqi_prep import runtime
 from lsqi_prep.errors import LsqiError
-from lsqi_prep.gsvd import gsvd_factors
-from lsqi_prep.schema import parse_version
+from lsqi_prep.table.schema import parse_version
 
-from .test_table import TableTransition, make_content, make_model, write_table
+from .test_table import TableTransition, make_content, make_model, set_factors, write_table
 
 EPS = 2.220446049250313e-16
 
@@ -174,9 +173,7 @@ def table_path(tmp_path_factory):
     same.dofs, same.point_ids, same.coordinates = src.dofs, src.point_ids, src.coordinates
     same.shapes = src.shapes + 0.1 * rng.standard_normal((12, 4))
     for model in (src, dst, same):
-        for name, w in (("displacement", model.omega), ("velocity", np.ones(len(model.omega)))):
-            f = gsvd_factors(model.shapes, w)
-            setattr(model, name, {"U": f.U, "c": f.c, "s": f.s, "X": f.X, "V": f.V, "w": f.w})
+        set_factors(model)
     content = make_content(
         models=[src, dst, same], transitions=[TableTransition("src", "dst", 0.01, 0.02)]
     )

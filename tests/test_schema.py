@@ -7,12 +7,12 @@ import copy
 import pytest
 import yaml
 
-from lsqi_prep import schema as sch
 from lsqi_prep.errors import TableError
+from lsqi_prep.table import schema as sch
 
 
 def test_committed_docs_equal_the_renderer():
-    # Regenerate with: .venv/bin/python -m lsqi_prep.schema
+    # Regenerate with: .venv/bin/python -m lsqi_prep.table
     assert sch.DOCS_PATH.read_text(encoding="utf-8") == sch.render_docs()
 
 
@@ -32,11 +32,11 @@ def test_schema_facts():
     schema = sch.load_schema()
     assert (schema.format, schema.version, schema.version_tuple) == (
         "lsqi-prep-table",
-        "1.0.0",
-        (1, 0, 0),
+        "1.1.0",
+        (1, 1, 0),
     )
     root = {m.name: m for m in schema.group("/").attributes}
-    assert root["format"].value == "lsqi-prep-table" and root["format_version"].value == "1.0.0"
+    assert root["format"].value == "lsqi-prep-table" and root["format_version"].value == "1.1.0"
     assert schema.placeholders["factor_set"].values == ("displacement", "velocity")
     fs = schema.group("/models/{model}/{factor_set}")
     assert [m.name for m in fs.datasets] == ["U", "c", "s", "X", "V", "w"]

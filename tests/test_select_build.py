@@ -25,7 +25,7 @@ from lsqi_prep.gridpoints.quality import candidate_blocks
 from lsqi_prep.load import load_models
 from lsqi_prep.manifest import AutoOptions, load_manifest
 from lsqi_prep.runtime import load
-from lsqi_prep.validate import validate_file
+from lsqi_prep.table import validate_table
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_fems"
 
@@ -204,7 +204,7 @@ def test_build_with_method_auto_writes_a_valid_table(sample):
     tmp, man, loaded = sample
     out = tmp / "auto.h5"
     build_table(man, out)
-    assert [f for f in validate_file(out) if f.severity == "error"] == []
+    assert [f for f in validate_table(out) if f.severity == "error"] == []
     ids, notes = choose_gridpoints(man, loaded)
     assert notes["gridpoint_ids"] == ids and notes["gridpoint_worst_cond"] > 0
     with h5py.File(out, "r") as h:

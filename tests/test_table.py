@@ -12,43 +12,40 @@ import h5py
 import numpy as np
 import pytest
 
-from lsqi_prep import table
 from lsqi_prep.errors import TableError
-from lsqi_prep.schema import load_schema
+from lsqi_prep.gsvd import gsvd_factors
 from lsqi_prep.table import (
-    Finding,
     TableContent,
     TableModel,
     TableTransition,
     read_table,
     validate_table,
     write_table,
+    writer,
 )
+from lsqi_prep.table.layout import get_field
+from lsqi_prep.table.schema import load_schema
 
-CHECK_NAMES = ("orth_U", "orth_V", "cs", "resid_A", "resid_B", "cond_A", "cond_X", "rank", "tau")
 MANIFEST = "# manifest\nmodels:\n  - name: liftoff  # départ\n"
 
 
-def _factors(rng, m, k, w):
-    return {
-        "U": rng.standard_normal((m, k)),
-        "c": rng.random(k),
-        "s": rng.random(k),
-        "X": rng.standard_normal((k, k)),
-        "V": rng.standard_normal((k, k)),
-        "w": w,
-    }
+def set_factors(model: TableModel) -> None:
+    """Give ``model`` the GSVD factors and checks of its shapes (what a build stores)."""
+    for name, w in (("displacement", model.omega), ("velocity", np.ones(len(model.omega)))):
+        f = gsvd_factors(model.shapes, w)
+        setattr(model, name, {"U": f.U, "c": f.c, "s": f.s, "X": f.X, "V": f.V, "w": f.w})
+        model.checks[name] = f.checks.to_table()
 
 
 def make_model(rng, name, time, k, *, geometry=True, subcase=1) -> TableModel:
-    dofs = np.array([(10, 1), (10, 2), (10, 3), (20, 1), (20, 2), (30, 3), (30, 1)], np.int64)
+    dofs = np.array([(10, 1), (10, 2), (10, 3), (20, 1), (20, 2), (30, 1), (30, 3)], np.int64)
     m = len(dofs)
     point_ids = np.array([10, 20, 30], np.int64)
     omega = np.concatenate([[0.0], np.sort(rng.random(k - 1)) * 50 + 1])
     coords = rng.standard_normal((3, 3)) if geometry else np.full((3, 3), np.nan)
     gmass = rng.random(k)
     gmass[1] = np.nan
-    return TableModel(
+    model = TableModel(
         name=name,
         time=time,
         label=f"{name} label, 60 % propellant",
@@ -61,11 +58,9 @@ def make_model(rng, name, time, k, *, geometry=True, subcase=1) -> TableModel:
         omega=omega,
         frequencies_hz=omega / (2 * np.pi),
         generalized_mass=gmass,
-        displacement=_factors(rng, m, k, omega.copy()),
-        velocity=_factors(rng, m, k, np.ones(k)),
-        checks={
-            s: {c: float(rng.random()) for c in CHECK_NAMES} for s in ("displacement", "velocity")
-        },
+        displacement={},
+        velocity={},
+        checks={},
         provenance={
             "source_path": f"models/{name}.f06",
             "source_sha256": "ab" * 32,
@@ -76,6 +71,8 @@ def make_model(rng, name, time, k, *, geometry=True, subcase=1) -> TableModel:
             "build_info": {"rigid_modes": [1], "rows": int(m)},
         },
     )
+    set_factors(model)
+    return model
 
 
 def make_content(seed=0, **kw) -> TableContent:
@@ -170,11 +167,7 @@ def _expected_members(schema, content):
             for m in g.members:
                 if m.kind == "attribute":
                     model = next((x for x in content.models if f"/{x.name}/" in p + "/"), None)
-                    if (
-                        not m.required
-                        and model is not None
-                        and model.provenance.get(m.name) is None
-                    ):
+                    if not m.required and model is not None and get_field(model, m.field) is None:
                         continue  # an optional attribute without a value is not written
                     out.add(("attribute", f"{p}@{m.name}"))
                 else:
@@ -212,7 +205,9 @@ def test_model_order_and_values_stored_explicitly(written):
         assert f["model_times"][()].tolist() == [0.0, 62.5, 140.25]
         assert sorted(f["models"]) == ["BECO", "liftoff", "maxq"]
         assert f.attrs["format"] == b"lsqi-prep-table"
-        assert f.attrs["format_version"] == b"1.0.0"
+        assert f.attrs["format_version"] == b"1.1.0"
+        assert f["models/maxq"].attrs["name"] == b"maxq"
+        assert f["models/maxq"].attrs["time"] == 62.5
         assert json.loads(f.attrs["build_parameters"]) == content.build_parameters
         raw = f["provenance/manifest_text"][()].tobytes()
         assert raw == MANIFEST.encode("utf-8")
@@ -322,9 +317,13 @@ def test_not_a_table_is_refused(tmp_path):
         read_table(path)
     text = tmp_path / "text.h5"
     text.write_text("not hdf5")
-    with pytest.raises(TableError, match="cannot open as an HDF5 file"):
-        read_table(text)
-    assert [x.code for x in validate_table(text)] == ["file.open"]
+    for read in (read_table, validate_table):
+        with pytest.raises(TableError, match="text.h5: cannot open as an HDF5 file"):
+            read(text)
+        with pytest.raises(TableError, match="nothing.h5: no such file"):
+            read(tmp_path / "nothing.h5")
+        with pytest.raises(TableError, match="expected a table file, found a directory"):
+            read(tmp_path)
 
 
 # ---------------------------------------------------------------- corruption
@@ -351,7 +350,7 @@ def test_flipped_bytes_are_detected(tmp_path, compress):
 
 def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     calls = []
-    original = table._create_dataset
+    original = writer._create_dataset
 
     def failing(*args, **kw):
         calls.append(args[1])
@@ -359,7 +358,7 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
             raise RuntimeError("disk full")
         return original(*args, **kw)
 
-    monkeypatch.setattr(table, "_create_dataset", failing)
+    monkeypatch.setattr(writer, "_create_dataset", failing)
     with pytest.raises(RuntimeError, match="disk full"):
         write_table(tmp_path / "t.h5", make_content())
     assert len(calls) == 6
@@ -420,18 +419,18 @@ def test_writer_rejects_content_that_does_not_fit(tmp_path, content, message):
 # ---------------------------------------------------------------- validator
 
 
-def test_validator_accepts_a_good_table_and_runs_extra_checks(written):
+def test_validator_accepts_a_good_table_and_takes_thresholds(written):
     path, _ = written
     assert validate_table(path) == []
-    seen = []
-
-    def extra(model):
-        seen.append((model.name, model.displacement["U"].shape))
-        return [Finding("gsvd.resid", "warning", f"/models/{model.name}", "example")]
-
-    findings = validate_table(path, extra_checks=extra)
-    assert seen == [("liftoff", (7, 3)), ("maxq", (7, 4)), ("BECO", (7, 2))]
-    assert [x.path for x in findings] == ["/models/liftoff", "/models/maxq", "/models/BECO"]
+    findings = validate_table(path, thresholds={"cond_a_warn": 1.0})
+    assert {(x.code, x.severity) for x in findings} == {("factors.cond_a", "warning")}
+    assert [x.path for x in findings] == [
+        f"/models/{m}/{s}"
+        for m in ("liftoff", "maxq", "BECO")
+        for s in ("displacement", "velocity")
+    ]
+    assert [x.model for x in findings[::2]] == ["liftoff", "maxq", "BECO"]
+    assert all(x.value > 1.0 and x.threshold == 1.0 for x in findings)
 
 
 def _set_vlen_attribute(group, name):
@@ -532,6 +531,8 @@ def test_validator_checks_the_content(written):
     assert found == {
         ("content.derived", "/provenance@manifest_sha256"),
         ("content.weights", "/models/maxq/displacement/w"),
+        ("factors.b_residual", "/models/maxq/displacement"),  # V^T diag(w) X = diag(s) fails
         ("content.order", "/model_times"),
+        ("content.models", "/models/BECO@time"),  # the group's own time is still 140.25
         ("content.points", "/models/liftoff/point_ids"),
     }

@@ -1,17 +1,18 @@
-"""Finding records, severities, the list of check codes, and the exit-code decision.
+"""The list of check codes, the collector of findings, and the exit-code decision.
 
 Every check has a stable code ``<group><number>-<slug>`` (``MS002-nonfinite``); the list below
 is the one source of truth, and ``schemas/check-codes.md`` documents it (a test keeps the two
-in step).  A :class:`Finding` is one thing a check found; a :class:`Collector` gathers them and
-remembers which checks ran on which file, so a JUnit report can show the passing ones too.
+in step).  A finding is the package's one record, :class:`lsqi_prep.findings.Finding`; a
+:class:`Collector` gathers them (only under registered codes) and remembers which checks ran on
+which file, so a JUnit report can show the passing ones too.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
 from collections.abc import Iterable, Mapping, Sequence
+
+from ..findings import ERROR, INFO, SEVERITIES, WARNING, Finding
 
 __all__ = [
     "CODES",
@@ -28,9 +29,6 @@ __all__ = [
     "exit_code",
 ]
 
-ERROR, WARNING, INFO = "error", "warning", "info"
-#: Severities, most severe first.
-SEVERITIES = (ERROR, WARNING, INFO)
 EXIT_OK, EXIT_ERRORS, EXIT_INPUT = 0, 1, 2
 
 
@@ -152,74 +150,6 @@ CODES: Mapping[str, CheckCode] = _codes(
 )
 
 
-def _clean(v):
-    """A plain Python number (numpy scalars converted; non-finite floats kept)."""
-    if isinstance(v, numbers.Integral):
-        return int(v)
-    if isinstance(v, numbers.Real):
-        return float(v)
-    raise TypeError(f"expected a real number, found {type(v).__name__}")
-
-
-@dataclasses.dataclass(frozen=True)
-class Finding:
-    """One thing a check found.
-
-    Attributes
-    ----------
-    code : str
-        A key of :data:`CODES`.
-    severity : str
-        ``"error"``, ``"warning"`` or ``"info"``.
-    message : str
-        One or two sentences for a person: what was found and what was expected.
-    file : str or None
-        The input file as given.
-    model : str or None
-        Model (``"<file> subcase 2"``, or a manifest model name), or ``"a -> b"`` for a
-        transition.
-    modes : tuple of int
-        Mode ids concerned (as the source numbers them).
-    points : tuple of int
-        Point ids concerned.
-    value, threshold : float or None
-        The measured quantity and the limit it was held to.
-    """
-
-    code: str
-    severity: str
-    message: str
-    file: str | None = None
-    model: str | None = None
-    modes: tuple = ()
-    points: tuple = ()
-    value: float | None = None
-    threshold: float | None = None
-
-    def __post_init__(self):
-        if self.code not in CODES:
-            raise ValueError(f"code: expected one of the registered codes, found {self.code!r}")
-        if self.severity not in SEVERITIES:
-            raise ValueError(f"severity: expected one of {SEVERITIES}, found {self.severity!r}")
-        object.__setattr__(self, "modes", tuple(int(m) for m in self.modes))
-        object.__setattr__(self, "points", tuple(int(p) for p in self.points))
-        for name in ("value", "threshold"):
-            v = getattr(self, name)
-            if v is not None:
-                object.__setattr__(self, name, _clean(v))
-
-    def as_dict(self) -> dict:
-        """A JSON-ready dict (non-finite values as the strings ``"inf"``, ``"nan"``)."""
-        d = dataclasses.asdict(self)
-        d["modes"] = list(self.modes)
-        d["points"] = list(self.points)
-        for name in ("value", "threshold"):
-            v = d[name]
-            if isinstance(v, float) and not math.isfinite(v):
-                d[name] = str(v)
-        return d
-
-
 class Collector:
     """Gathers findings and the checks that ran, applying severity overrides.
 
@@ -253,6 +183,8 @@ class Collector:
 
     def add(self, code: str, message: str, *, severity: str | None = None, **fields) -> None:
         """Record a finding; ``severity`` defaults to the code's, then the override applies."""
+        if code not in CODES:
+            raise ValueError(f"code: expected one of the registered codes, found {code!r}")
         sev = self._override.get(code, severity or CODES[code].severity)
         if sev == "off":
             return

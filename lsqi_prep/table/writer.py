@@ -1,0 +1,366 @@
+"""Writing a table: content checked against the schema and :mod:`.integrity`, then one file.
+
+The writer walks the schema's groups and writes each member from the content field the schema
+names.  It writes nothing that :func:`~lsqi_prep.table.validate_table` would reject: the
+content's numbers get the same checks first (:func:`~lsqi_prep.table.content_findings`), and
+an error there refuses the write.
+
+The HDF5 file is built in memory and written with plain file writes, through
+:func:`lsqi_prep.atomic.atomic_path` (a temporary file next to the target, renamed over it when
+complete, under a lock on the target).  So the HDF5 library never writes to the disk itself:
+a full disk is one clean ``OSError`` (no space left on device), not a failure deep inside
+HDF5's cache.  The bytes depend only on the content: no object carries a modification time, and
+the creation time comes from ``SOURCE_DATE_EPOCH`` when that is set, so two builds of one
+manifest are bit-identical.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import io
+import json
+import math
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ..atomic import atomic_path
+from ..errors import TableError
+from ..findings import errors
+from .integrity import content_findings, findings_message
+from .layout import (
+    DERIVED,
+    MISSING,
+    bind_shape,
+    get_field,
+    instances,
+    member_path,
+    model_fields,
+    source_placeholder,
+)
+from .records import TableContent, TableModel, TableTransition
+from .schema import Member, Schema, load_schema
+
+__all__ = ["SINGLE_CHUNK_BYTES", "created_utc", "write_table"]
+
+#: Datasets up to this size are stored as a single chunk.
+SINGLE_CHUNK_BYTES = 4 << 20
+_GZIP_LEVEL = 4
+
+
+def write_table(
+    path: str | Path, content: TableContent, *, schema: Schema | None = None, compress: bool = True
+) -> Path:
+    """Write a lookup table, atomically.
+
+    The rows of each model are stored in ascending ``(point, component)`` order: the writer
+    sorts ``dofs`` and the rows of ``shapes`` and of both ``U`` with it (which leaves every
+    factor identity as it was).  The table goes to a temporary file next to ``path``
+    (``.<name>.<random>.tmp``), flushed to disk, then renamed over ``path``
+    (:func:`lsqi_prep.atomic.atomic_path`, which also holds a lock on ``path`` meanwhile).  On
+    any error or SIGINT, SIGTERM, SIGHUP the temporary file is removed and ``path`` is left as
+    it was (absent, or the previous table).
+
+    Parameters
+    ----------
+    path : str or Path
+        Target file.
+    content : TableContent
+        What to write; checked against the schema (shapes, dtypes, names) and with
+        :func:`~lsqi_prep.table.content_findings` (finite values, factor identities and
+        thresholds) before anything is written.  ``created_utc`` None means now, or
+        ``SOURCE_DATE_EPOCH`` when that environment variable is set.
+    schema : Schema, optional
+        Default: the format-1 layout.
+    compress : bool
+        gzip + shuffle on every dataset (fletcher32 is always on).
+
+    Returns
+    -------
+    Path
+        The target path.
+
+    Raises
+    ------
+    TableError
+        When the content does not fit the layout or fails a check that ``validate`` would
+        report as an error; the message names the model and the field or dataset.
+    OutputError
+        When the file cannot be written (no space left on device, no permission, another
+        process writing the same output).
+    """
+    schema = load_schema() if schema is None else schema
+    if not isinstance(content, TableContent):
+        raise TableError(f"content: expected a TableContent, found {type(content).__name__}")
+    _check_content(content, schema)
+    content = dataclasses.replace(
+        content,
+        models=[_rows_sorted(m) for m in content.models],
+        created_utc=created_utc() if content.created_utc is None else content.created_utc,
+    )
+    image = _image(content, schema, compress)
+    found = errors(content_findings(content))
+    if found:
+        raise TableError(
+            f"{path}: not written, the table would fail validation: " + findings_message(found)
+        )
+    target = Path(path)
+    with atomic_path(target) as tmp, open(tmp, "wb") as fh:
+        fh.write(image)
+    return target
+
+
+def created_utc(environ: Mapping[str, str] | None = None) -> str:
+    """The creation time a new table records: ``SOURCE_DATE_EPOCH`` if set, else now (UTC).
+
+    ``SOURCE_DATE_EPOCH`` (https://reproducible-builds.org/specs/source-date-epoch/) is a
+    whole number of seconds since 1970-01-01 00:00:00 UTC.
+
+    Raises
+    ------
+    TableError
+        ``SOURCE_DATE_EPOCH`` set to anything but a whole number of seconds.
+    """
+    env = os.environ if environ is None else environ
+    text = env.get("SOURCE_DATE_EPOCH")
+    if text is None or text == "":
+        when = datetime.datetime.now(datetime.UTC)
+    else:
+        try:
+            seconds = int(text.strip())
+            if seconds < 0 or not text.strip().isdigit():
+                raise ValueError
+            when = datetime.datetime.fromtimestamp(seconds, datetime.UTC)
+        except (ValueError, OverflowError, OSError):
+            raise TableError(
+                "SOURCE_DATE_EPOCH: expected a whole number of seconds since "
+                f"1970-01-01T00:00:00Z, found {text!r}"
+            ) from None
+    return when.strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def _rows_sorted(model: TableModel) -> TableModel:
+    """The model with its DOF rows in ascending (point, component) order (as stored)."""
+    dofs = np.asarray(model.dofs)
+    if dofs.ndim != 2 or dofs.shape[1] != 2 or dofs.dtype.kind not in "iu":
+        return model  # the schema checks report it
+    order = np.lexsort((dofs[:, 1], dofs[:, 0]))
+    if np.array_equal(order, np.arange(order.size)):
+        return model
+    m = order.size
+
+    def rows(a):
+        a = np.asarray(a)
+        return a[order] if a.ndim >= 1 and a.shape[0] == m else a
+
+    sets = {
+        name: {**getattr(model, name), "U": rows(getattr(model, name).get("U"))}
+        if isinstance(getattr(model, name), Mapping) and "U" in getattr(model, name)
+        else getattr(model, name)
+        for name in ("displacement", "velocity")
+    }
+    return dataclasses.replace(model, dofs=dofs[order], shapes=rows(model.shapes), **sets)
+
+
+def _check_content(content: TableContent, schema: Schema) -> None:
+    names = []
+    leaves = model_fields(schema)
+    previous = -math.inf
+    for i, model in enumerate(content.models):
+        if not isinstance(model, TableModel):
+            raise TableError(f"models[{i}]: expected a TableModel, found {type(model).__name__}")
+        where = f"models[{i}] ({model.name!r})"
+        name = model.name
+        if (
+            not isinstance(name, str)
+            or not name
+            or "/" in name
+            or name in (".", "..")
+            or not name.isascii()
+            or len(name) > 255
+        ):
+            raise TableError(
+                f"{where}: name must be a non-empty ASCII string of at most 255 "
+                "characters without '/', other than '.' and '..'"
+            )
+        if name in names:
+            raise TableError(f"{where}: name appears more than once")
+        names.append(name)
+        try:
+            time = float(model.time)
+        except (TypeError, ValueError):
+            raise TableError(f"{where}: time must be a number, found {model.time!r}") from None
+        if not math.isfinite(time) or time < previous:
+            raise TableError(
+                f"{where}: models must be in flight-time order with finite times; "
+                f"time {model.time!r} follows {previous!r}"
+            )
+        previous = time
+        for top, value in vars(model).items():
+            if isinstance(value, Mapping):
+                for leaf in _leaves(value, top, leaves):
+                    if leaf not in leaves:
+                        parent = leaf.rsplit(".", 1)[0] + "."
+                        known = sorted(x[len(parent) :] for x in leaves if x.startswith(parent))
+                        raise TableError(
+                            f"{where}: field {leaf!r} is not part of the table "
+                            f"format; {parent[:-1]} holds {known}"
+                        )
+    for i, t in enumerate(content.transitions):
+        if not isinstance(t, TableTransition):
+            raise TableError(
+                f"transitions[{i}]: expected a TableTransition, found {type(t).__name__}"
+            )
+        for end in (t.from_, t.to):
+            if end not in names:
+                raise TableError(
+                    f"transitions[{i}]: model {end!r} is not in the table (models: {names})"
+                )
+
+
+def _leaves(d: Mapping, prefix: str, known: set[str]) -> Iterable[str]:
+    """Paths of the values in nested dicts, not descending into a known field (a JSON value)."""
+    for key, value in d.items():
+        path = f"{prefix}.{key}"
+        if isinstance(value, Mapping) and path not in known:
+            yield from _leaves(value, path, known)
+        else:
+            yield path
+
+
+# ---------------------------------------------------------------- the HDF5 image
+
+
+def _image(content: TableContent, schema: Schema, compress: bool) -> bytes:
+    """The table file's bytes, built in memory with HDF5 1.8 objects and no timestamps."""
+    buf = io.BytesIO()
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_libver_bounds(h5py.h5f.LIBVER_V18, h5py.h5f.LIBVER_V18)
+    fapl.set_fclose_degree(h5py.h5f.CLOSE_STRONG)
+    fapl.set_fileobj_driver(h5py.h5fd.fileobj_driver, buf)
+    fcpl = h5py.h5p.create(h5py.h5p.FILE_CREATE)
+    fcpl.set_obj_track_times(False)  # the root group's header; _group does the others
+    fid = h5py.h5f.create(f"table-{id(buf)}".encode(), h5py.h5f.ACC_TRUNC, fcpl=fcpl, fapl=fapl)
+    with h5py.File(fid) as f:
+        _write_all(f, content, schema, compress)
+    return buf.getvalue()
+
+
+def _group(f: h5py.File, path: str) -> h5py.Group:
+    """The group at ``path``, created (parents first, as the schema lists them) untimed."""
+    if path in f:
+        return f[path]
+    parent, name = path.rsplit("/", 1)
+    gcpl = h5py.h5p.create(h5py.h5p.GROUP_CREATE)
+    gcpl.set_obj_track_times(False)
+    return h5py.Group(h5py.h5g.create(f[parent or "/"].id, name.encode("ascii"), gcpl=gcpl))
+
+
+def _write_all(f: h5py.File, content: TableContent, schema: Schema, compress: bool) -> None:
+    src = source_placeholder(schema)
+    models = {m.name: m for m in content.models}
+    scopes: dict = {}
+    for g in schema.groups:
+        for path, subst in instances(schema, g, list(models)):
+            ctx = models[subst[src]] if src in subst else content
+            dims = scopes.setdefault(subst.get(src), {})
+            grp = _group(f, path)
+            for m in g.members:
+                value = _writer_value(m, ctx, subst, content)
+                where = member_path(path, m)
+                if value is None or value is MISSING:
+                    if m.required:
+                        field = m.field.format(**subst)
+                        raise TableError(
+                            f"{where}: required, but the content has no value (field {field})"
+                        )
+                    continue
+                arr = _to_array(m, value, where)
+                problem = bind_shape(m.shape, arr.shape, dims, where)
+                if problem:
+                    raise TableError(f"{where}: {problem}")
+                if m.kind == "attribute":
+                    grp.attrs.create(m.name, arr)
+                else:
+                    _create_dataset(grp, m.name, arr, compress)
+
+
+def _writer_value(m: Member, ctx, subst: dict, content: TableContent):
+    if m.value is not None:
+        return m.value
+    if m.derived is not None:
+        if m.derived not in DERIVED:
+            raise TableError(
+                f"schema: member {m.name!r} is derived from {m.derived!r}, which "
+                f"the writer does not know ({sorted(DERIVED)})"
+            )
+        return DERIVED[m.derived](content)
+    field = m.field.format(**subst)
+    if "[]." in field:
+        items, rest = field.split("[].", 1)
+        return [get_field(x, rest) for x in get_field(ctx, items)]
+    return get_field(ctx, field)
+
+
+def _ascii(text, where: str) -> bytes:
+    if not isinstance(text, str):
+        raise TableError(f"{where}: expected a string, found {type(text).__name__}")
+    try:
+        return text.encode("ascii")
+    except UnicodeEncodeError:
+        raise TableError(f"{where}: expected ASCII text, found {text!r}") from None
+
+
+def _to_array(m: Member, value, where: str) -> np.ndarray:
+    """Convert a content value to the exact array the file stores."""
+    if m.encoding == "json":
+        try:
+            value = json.dumps(value, sort_keys=True, allow_nan=False)
+        except (TypeError, ValueError) as exc:
+            raise TableError(f"{where}: expected JSON-serializable data: {exc}") from None
+    if m.encoding == "utf-8":
+        if not isinstance(value, str):
+            raise TableError(f"{where}: expected a string, found {type(value).__name__}")
+        return np.frombuffer(value.encode("utf-8"), dtype="|u1").copy()
+    if m.dtype == "string":
+        if m.kind == "attribute":
+            b = _ascii(value, where)
+            return np.array(b, dtype=f"S{max(1, len(b))}")
+        items = [_ascii(v, where) for v in value]
+        return np.array(items, dtype=f"S{max([1, *map(len, items)])}").reshape(len(items))
+    if m.kind == "attribute":
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise TableError(f"{where}: expected a number, found {value!r}")
+        if m.dtype == "<i8" and int(value) != value:
+            raise TableError(f"{where}: expected an integer, found {value!r}")
+        return np.array(int(value) if m.dtype == "<i8" else float(value), dtype=m.dtype)
+    arr = np.asarray(value)
+    kinds = "iu" if m.dtype == "<i8" else "iuf"
+    if arr.dtype.kind not in kinds:
+        raise TableError(
+            f"{where}: expected {'integer' if kinds == 'iu' else 'real'} numbers, "
+            f"found dtype {arr.dtype}"
+        )
+    return np.ascontiguousarray(arr, dtype=m.dtype)
+
+
+def _create_dataset(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool) -> None:
+    # Every dataset is chunked, because fletcher32 (and the filters) exist only for chunked
+    # layout; a small dataset is one chunk covering all of it.
+    if arr.nbytes <= SINGLE_CHUNK_BYTES and arr.size:
+        chunks = arr.shape
+    else:
+        chunks = True  # h5py's choice; it also handles empty datasets
+    opts = {"compression": "gzip", "compression_opts": _GZIP_LEVEL, "shuffle": True}
+    grp.create_dataset(
+        name,
+        data=arr,
+        chunks=chunks,
+        fletcher32=True,
+        track_times=False,
+        **(opts if compress else {}),
+    )
