@@ -57,6 +57,11 @@ class TableError(LsqiError, ValueError):
     """A lookup table is invalid, of an unsupported version, or corrupted."""
 
 
+class OutputError(LsqiError, OSError):
+    """An output file cannot be written: no space left, no permission, or another process is
+    writing it.  Names the requested path (never the temporary file)."""
+
+
 class NumericalError(LsqiError, ArithmeticError):
     """A numerical precondition failed (rank deficiency, non-finite data)."""
 
