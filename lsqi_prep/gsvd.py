@@ -481,7 +481,7 @@ def factor_checks(
             cond_a = _cond(sv_a)
             rank_a = _rank(sv_a, max(m, k))
             u_orth = float(np.linalg.norm(U.T @ U - eye))
-            a_res = float(np.linalg.norm(U.T @ (A @ X) - np.diag(c))) / (norm_a * norm_x)
+            a_res = np.linalg.norm(U.T @ (A @ X) - np.diag(c)) / np.float64(norm_a * norm_x)
         else:
             Z = np.random.default_rng(PROBE_SEED).standard_normal((k, int(probes)))
             zn = np.linalg.norm(Z, axis=0)
@@ -494,7 +494,7 @@ def factor_checks(
             rank_a = _rank(sv_ca, max(m, k)) if np.all(np.isfinite(sv_ca)) else 0
             u_orth = float(np.max(np.linalg.norm(U.T @ (U @ Z) - Z, axis=0) / zn))
             r = np.linalg.norm(U.T @ (A @ (X @ Z)) - c[:, None] * Z, axis=0) / zn
-            a_res = float(np.max(r)) / (norm_af * norm_x)
+            a_res = np.max(r) / np.float64(norm_af * norm_x)
         BX = w[:, None] * X
         if V is not None:
             v_orth = float(np.linalg.norm(V.T @ V - eye))
@@ -506,7 +506,7 @@ def factor_checks(
             v_orth = float(np.linalg.norm(Vh.T @ Vh - np.eye(Vh.shape[1])))
             b_abs = float(np.linalg.norm(col - s))
         norm_x2 = sv_x[0] if k else 0.0
-        b_res = b_abs / (norm_b * norm_x2) if norm_b > 0 else b_abs
+        b_res = b_abs / np.float64(norm_b * norm_x2) if norm_b > 0 else b_abs
     return FactorChecks(
         m=m,
         k=k,

@@ -186,7 +186,7 @@ def validate(table, as_json):
         click.echo(dumps(doc, indent=2))
     else:
         for f in findings:
-            click.echo(f"{table}: {f.severity}: {f.code}: {f.message}")
+            click.echo(f"{table}: {f.severity}: {f.code}: {f.path}: {f.message}")
         click.echo(
             f"{table}: {'valid' if not errors else 'INVALID'} "
             f"({len(errors)} error(s), {len(findings) - len(errors)} other finding(s))"

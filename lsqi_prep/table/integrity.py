@@ -132,7 +132,7 @@ def factor_findings(
     """The MATH.md section 5 checks of both factor sets of one model, against its shapes.
 
     Codes ``factors.<check>`` (``factors.a_residual``, ``factors.cond_a``, ...) at
-    ``/models/<name>/<set>``; the message ends with the threshold.
+    ``/models/<name>/<set>``, with the value and the threshold.
     """
     th = threshold_values(thresholds)
     found = []
@@ -159,7 +159,7 @@ def _factor_set(
         Finding(
             f"factors.{g.code}",
             g.severity,
-            f"{g.message} (threshold {g.threshold:.3g})",
+            g.message,
             path=f"/models/{model.name}/{name}",
             model=model.name,
             value=g.value,

@@ -12,6 +12,8 @@ import hashlib
 import itertools
 from collections.abc import Callable, Mapping
 
+import numpy as np
+
 from .records import TableContent
 from .schema import Group, Member, Schema
 
@@ -20,6 +22,25 @@ FORMAT_ATTR = "format"
 VERSION_ATTR = "format_version"
 #: A field the content does not have (distinct from a field whose value is None).
 MISSING = object()
+#: The fill value of every dataset, by schema dtype: what HDF5 returns for a chunk it cannot
+#: find (a damaged chunk index can hide one without any error).  None is ever a legitimate
+#: value: a NaN with its own payload (numpy's NaN has another), the smallest int64, and 0xFF
+#: (neither ASCII nor the start of any UTF-8 character).
+FILL = {
+    "<f8": np.frombuffer((0x7FF8_0000_4C53_5146).to_bytes(8, "little"), "<f8")[0],
+    "<i8": np.iinfo(np.int64).min,
+    "|u1": 0xFF,
+    "string": b"\xff",
+}
+
+
+def holds_fill(arr: np.ndarray, dtype: str) -> bool:
+    """Whether a dataset read back holds the writer's fill value anywhere (a lost chunk)."""
+    if dtype == "<f8":
+        return bool(np.any(arr.view(np.uint64) == FILL["<f8"].view(np.uint64)))
+    if dtype in ("<i8", "|u1"):
+        return bool(np.any(arr == FILL[dtype]))
+    return False  # strings: a lost chunk reads as 0xFF, which fails the ASCII decoding
 
 
 def _derived_manifest_sha256(content: TableContent) -> str:

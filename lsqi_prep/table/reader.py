@@ -11,6 +11,7 @@ the file on any error, naming the file and the dataset.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from pathlib import Path
@@ -22,10 +23,12 @@ from ..errors import TableError
 from ..findings import ERROR, INFO, Finding, errors
 from .integrity import LOAD_PROBES, content_findings, findings_message
 from .layout import (
+    DERIVED,
     FORMAT_ATTR,
     MISSING,
     VERSION_ATTR,
     bind_shape,
+    holds_fill,
     instances,
     member_path,
     put_field,
@@ -95,7 +98,7 @@ class Walk:
                 known.setdefault(path, set()).update(m.name for m in g.datasets)
                 known.setdefault(path + "@", set()).update(m.name for m in g.attributes)
                 try:
-                    obj = self.f.get(path)
+                    obj = _get(self.f, path)
                 except _HDF5_ERRORS as exc:
                     self.add("metadata", ERROR, path, f"group {path} {_damaged(exc)}")
                     continue
@@ -233,7 +236,7 @@ class Walk:
                 return MISSING
             raw = grp.attrs[m.name]
         else:
-            ds = grp.get(m.name)
+            ds = _get(grp, m.name)
             if not isinstance(ds, h5py.Dataset):
                 if m.required or ds is not None:
                     self.add(
@@ -259,6 +262,15 @@ class Walk:
                     where,
                     f"dataset {where} cannot be read: its fletcher32 checksum does not "
                     f"match or a filter failed (corrupted file?): {exc}",
+                )
+                return MISSING
+            if holds_fill(np.asarray(raw), m.dtype):
+                self.add(
+                    "storage.chunks",
+                    ERROR,
+                    where,
+                    f"dataset {where} reads as the fill value, so a chunk of it was not found: "
+                    "the file's chunk index is damaged",
                 )
                 return MISSING
         return self._decode(raw, m, where)
@@ -331,18 +343,19 @@ class Walk:
         grid = [math.ceil(n / c) for n, c in zip(ds.shape, ds.chunks, strict=True)]
         expected = math.prod(grid)
         n = ds.id.get_num_chunks()
-        offsets = set()
         problem = None
         if n != expected:
             problem = f"its chunk index lists {n} chunk(s), expected {expected}"
+        positions = set()
         for i in range(n if problem is None else 0):
             info = ds.id.get_chunk_info(i)
             if info.filter_mask != 0:
                 problem = f"chunk {i} is marked as stored without filters (mask {info.filter_mask})"
                 break
-            offsets.add(tuple(o // c for o, c in zip(info.chunk_offset, ds.chunks, strict=True)))
-        if problem is None and len(offsets) != expected:
-            problem = "its chunk index lists a chunk twice or at an unexpected position"
+            pos = [divmod(o, c) for o, c in zip(info.chunk_offset, ds.chunks, strict=True)]
+            positions.add(tuple(q if r == 0 else -1 for q, r in pos))
+        if problem is None and positions != set(itertools.product(*map(range, grid))):
+            problem = "its chunk index lists a chunk twice or at a position outside the dataset"
         if problem is None:
             return True
         self.add(
@@ -374,7 +387,7 @@ class Walk:
             attrs = path.endswith("@")
             base = path[:-1] if attrs else path
             try:
-                grp = self.f.get(base)
+                grp = _get(self.f, base)
                 if not isinstance(grp, h5py.Group):
                     continue
                 extra = set(grp.attrs if attrs else grp) - names
@@ -400,6 +413,22 @@ class Walk:
                         f"{kind} not in format {self.schema.version}; ignored",
                     )
 
+    def derived_findings(self, content: TableContent) -> list[Finding]:
+        """The values the writer derives (the manifest digest) against the content."""
+        out = []
+        for where, (derived, found) in self.derived.items():
+            expected = DERIVED[derived](content)
+            if found != expected:
+                out.append(
+                    Finding(
+                        "content.derived",
+                        ERROR,
+                        f"is {found!r}, but the content gives {expected!r}",
+                        path=where,
+                    )
+                )
+        return out
+
     def content(self) -> TableContent:
         """Assemble the content from what was read (call only when there are no errors)."""
         root = dict(self.root)
@@ -411,6 +440,24 @@ class Walk:
             models.append(TableModel(**kw))
         transitions = [TableTransition(**row) for row in root.pop("transitions", [])]
         return TableContent(models=models, transitions=transitions, **root)
+
+
+def _get(group: h5py.Group, name: str):
+    """The object at ``name``, or None when there is no such link.
+
+    h5py's ``get`` also answers None for a link whose object cannot be opened (a damaged
+    object header); that is raised here, so it is reported as damage, not as absence.
+    """
+    try:
+        return group[name]
+    except KeyError:
+        try:
+            linked = group.id.links.exists(name.encode("utf-8"))
+        except RuntimeError:  # a group on the way is missing
+            linked = False
+        if linked:
+            raise
+        return None
 
 
 def _describe_type(tid) -> str:
@@ -486,7 +533,9 @@ def read_table(path: str | Path, *, schema: Schema | None = None) -> TableConten
     found = errors(walk.findings)
     content = None if found else walk.content()
     if content is not None:
-        found = errors(content_findings(content, probes=LOAD_PROBES, sorted_rows=walk.sorted_rows))
+        found = walk.derived_findings(content) + errors(
+            content_findings(content, probes=LOAD_PROBES, sorted_rows=walk.sorted_rows)
+        )
     if found:
         raise TableError(f"{path}: {findings_message(found)}")
     return content

@@ -10,9 +10,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-from ..findings import ERROR, Finding, errors
+from ..findings import Finding, errors
 from .integrity import content_findings
-from .layout import DERIVED
 from .reader import walk_file
 from .schema import Schema, load_schema
 
@@ -60,16 +59,6 @@ def validate_table(
     if any(not f.code.startswith("content.") for f in errors(findings)):
         return findings  # the layout is broken: the content cannot be assembled
     content = walk.content()
-    for where, (derived, found) in walk.derived.items():
-        expected = DERIVED[derived](content)
-        if found != expected:
-            findings.append(
-                Finding(
-                    "content.derived",
-                    ERROR,
-                    f"is {found!r}, but the content gives {expected!r}",
-                    path=where,
-                )
-            )
+    findings += walk.derived_findings(content)
     findings += content_findings(content, thresholds=thresholds, sorted_rows=walk.sorted_rows)
     return findings

@@ -34,6 +34,7 @@ from ..findings import errors
 from .integrity import content_findings, findings_message
 from .layout import (
     DERIVED,
+    FILL,
     MISSING,
     bind_shape,
     get_field,
@@ -286,7 +287,7 @@ def _write_all(f: h5py.File, content: TableContent, schema: Schema, compress: bo
                 if m.kind == "attribute":
                     grp.attrs.create(m.name, arr)
                 else:
-                    _create_dataset(grp, m.name, arr, compress)
+                    _create_dataset(grp, m.name, arr, compress, FILL[m.dtype])
 
 
 def _writer_value(m: Member, ctx, subst: dict, content: TableContent):
@@ -348,9 +349,10 @@ def _to_array(m: Member, value, where: str) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=m.dtype)
 
 
-def _create_dataset(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool) -> None:
+def _create_dataset(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool, fill) -> None:
     # Every dataset is chunked, because fletcher32 (and the filters) exist only for chunked
-    # layout; a small dataset is one chunk covering all of it.
+    # layout; a small dataset is one chunk covering all of it.  The fill value is one no data
+    # can take, so that a chunk HDF5 cannot find shows (layout.FILL).
     if arr.nbytes <= SINGLE_CHUNK_BYTES and arr.size:
         chunks = arr.shape
     else:
@@ -361,6 +363,7 @@ def _create_dataset(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool)
         data=arr,
         chunks=chunks,
         fletcher32=True,
+        fillvalue=fill,
         track_times=False,
         **(opts if compress else {}),
     )
