@@ -536,3 +536,45 @@ def test_validator_checks_the_content(written):
         ("content.models", "/models/BECO@time"),  # the group's own time is still 140.25
         ("content.points", "/models/liftoff/point_ids"),
     }
+
+
+# ---------------------------------------------------------------- reproducible output
+
+
+def test_the_bytes_depend_on_the_content_only(tmp_path, monkeypatch):
+    """No object carries a modification time (HDF5 would stamp each with the second it was
+    written): two writes a second apart are bit-identical."""
+    import time
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    a = write_table(tmp_path / "a.h5", make_content(created_utc=None)).read_bytes()
+    time.sleep(1.1)
+    b = write_table(tmp_path / "b.h5", make_content(created_utc=None)).read_bytes()
+    assert a == b
+    assert read_table(tmp_path / "a.h5").created_utc == "2023-11-14T22:13:20Z"
+
+
+@pytest.mark.parametrize("value", ["soon", "-5", "1.5", "1e9"])
+def test_an_invalid_source_date_epoch_is_refused(tmp_path, monkeypatch, value):
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", value)
+    with pytest.raises(TableError, match=rf"SOURCE_DATE_EPOCH: .*found '{re.escape(value)}'"):
+        write_table(tmp_path / "t.h5", make_content(created_utc=None))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_rows_are_stored_in_point_component_order(tmp_path):
+    content = make_content()
+    model = content.models[0]
+    order = np.array([6, 0, 3, 1, 5, 2, 4])
+    model.dofs = model.dofs[order]
+    model.shapes = model.shapes[order]
+    for fs in ("displacement", "velocity"):
+        getattr(model, fs)["U"] = getattr(model, fs)["U"][order]
+    back = read_table(write_table(tmp_path / "t.h5", content)).models[0]
+    keys = back.dofs[:, 0] * 10 + back.dofs[:, 1]
+    assert np.all(np.diff(keys) > 0)
+    rows = {tuple(d): i for i, d in enumerate(model.dofs.tolist())}
+    perm = [rows[tuple(d)] for d in back.dofs.tolist()]
+    np.testing.assert_array_equal(back.shapes, model.shapes[perm])
+    np.testing.assert_array_equal(back.velocity["U"], model.velocity["U"][perm])
+    assert validate_table(tmp_path / "t.h5") == []
