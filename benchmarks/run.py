@@ -2,9 +2,9 @@
 
 Prints, in order: GSVD factor times (106 x 16, the paper's size, and 3000 x 100), the median
 time of ``Transition.apply`` at the paper's size (53 gridpoints x 2 lateral components, 16
-modes), the build time per model of the bundled sample set, and then the reader, C runtime and
-gridpoint selection benchmarks (``benchmarks/bench_*.py``).  Set ``LSQI_BENCH_QUICK=1`` for small
-sizes.
+modes), the build time per model of the bundled sample set, and then the reader, C runtime,
+gridpoint selection and table-loading benchmarks (``benchmarks/bench_*.py``).  Set
+``LSQI_BENCH_QUICK=1`` for small sizes.
 """
 
 from __future__ import annotations
@@ -239,6 +239,10 @@ def main() -> int:
             "bench_select:",
             mod.run(quick=QUICK) if "quick" in mod.run.__code__.co_varnames else mod.run(),
         )
+    mod = _load_bench("bench_table")
+    if mod is not None:
+        for title, figures in mod.run(quick=QUICK).items():
+            _print_dict(f"bench_table, {title}:", figures)
     return 0
 
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping
 from types import MappingProxyType
 
@@ -465,7 +466,8 @@ def factor_checks(
                 f"{name}: expected shape {shape} for A of shape {A.shape}, "
                 f"found {given[name].shape}"
             )
-    if probes is not None and (isinstance(probes, bool) or not int(probes) == probes >= 1):
+    whole = isinstance(probes, numbers.Integral) and not isinstance(probes, bool)
+    if probes is not None and not (whole and probes >= 1):
         raise FactorArgumentError(f"probes: expected a whole number >= 1, found {probes!r}")
 
     with np.errstate(all="ignore"):

@@ -256,3 +256,95 @@ def test_table_names_match_the_schema():
     table = ch.to_table()
     assert sorted(table) == sorted(stored)
     assert table["rank"] == 3.0 and table["cond_A"] == ch.cond_a
+
+
+# ---------------------------------------------------------------- checks on random vectors
+
+
+@pytest.mark.parametrize(
+    ("m", "k", "cond", "n_rigid", "w_span"),
+    [(14, 6, 10.0, 1, 10.0), (200, 30, 1e4, 3, 1e3), (120, 40, 1e7, 0, 1e5), (60, 10, 1e2, 6, 1.0)],
+)
+def test_probed_checks_bound_the_full_ones_from_below(m, k, cond, n_rigid, w_span):
+    """With probes the m-sized quantities are lower bounds of the full ones, so factors that
+    pass in full pass with probes; the k-sized ones and the conditioning agree."""
+    rng = np.random.default_rng(int(cond) + m)
+    A, w = make_problem(rng, m, k, cond=cond, n_rigid=n_rigid, w_span=w_span)
+    f = gsvd_factors(A, w)
+    full = factor_checks(A, w, f.U, f.c, f.s, f.X, f.V)
+    quick = factor_checks(A, w, f.U, f.c, f.s, f.X, f.V, probes=4)
+    assert quick.probes == 4 and full.probes is None
+    assert quick.u_orthonormality <= full.u_orthonormality
+    assert quick.a_residual <= full.a_residual
+    for name in ("v_orthonormality", "unit_circle", "b_residual", "cond_x", "rank_a", "tau"):
+        assert getattr(quick, name) == getattr(full, name), name
+    assert quick.cond_a == pytest.approx(full.cond_a, rel=1e4 * EPS * full.cond_a + 1e-9)
+    assert [x.code for x in quick.findings()] == [x.code for x in full.findings()]
+
+
+def _transposed(U, c, s, X, A):
+    return U, c, s, X.T.copy(), A
+
+
+def _scaled(U, c, s, X, A):
+    return U, c, s, X, A * 1.01
+
+
+def _rows_swapped(U, c, s, X, A):
+    A = A.copy()
+    A[[0, 5]] = A[[5, 0]]
+    return U, c, s, X, A
+
+
+def _u_perturbed(U, c, s, X, A):
+    U = U.copy()
+    U[3, 2] += 1e-9
+    return U, c, s, X, A
+
+
+def _c_perturbed(U, c, s, X, A):
+    return U, c * (1 + 1e-12), s, X, A
+
+
+@pytest.mark.parametrize(
+    ("damage", "code"),
+    [
+        (_transposed, "a_residual"),
+        (_scaled, "a_residual"),
+        (_rows_swapped, "a_residual"),
+        (_u_perturbed, "u_orthonormality"),
+        (_c_perturbed, "unit_circle"),
+    ],
+)
+def test_probed_checks_detect_corruption(damage, code):
+    rng = np.random.default_rng(13)
+    A, w = make_problem(rng, 300, 20, cond=30.0, n_rigid=2, w_span=100.0)
+    f = gsvd_factors(A, w)
+    U, c, s, X, A2 = damage(f.U, f.c, f.s, f.X, A)
+    found = factor_checks(A2, w, U, c, s, X, f.V, probes=4).findings()
+    assert code in [x.code for x in found]
+    assert all("random vectors" in x.message for x in found if x.code in ("a_residual",))
+
+
+@pytest.mark.parametrize("probes", [None, 4])
+def test_non_finite_factors_fail_the_checks_without_an_exception(probes):
+    rng = np.random.default_rng(14)
+    A, w = make_problem(rng, 12, 4, n_rigid=1)
+    f = gsvd_factors(A, w)
+    X = f.X.copy()
+    X[1, 1] = np.nan
+    ch = factor_checks(A, w, f.U, f.c, f.s, X, f.V, probes=probes)
+    codes = {x.code for x in ch.findings() if x.severity == "error"}
+    assert {"a_residual", "b_residual"} <= codes
+    A2 = A.copy()
+    A2[0, 0] = np.inf
+    assert "a_residual" in {x.code for x in factor_checks(A2, w, f.U, f.c, f.s, f.X).findings()}
+
+
+@pytest.mark.parametrize("probes", [0, -1, 2.5, True, "4"])
+def test_probes_must_be_a_positive_whole_number(probes):
+    rng = np.random.default_rng(15)
+    A, w = make_problem(rng, 6, 3)
+    f = gsvd_factors(A, w)
+    with pytest.raises(FactorArgumentError, match="probes: expected a whole number >= 1"):
+        factor_checks(A, w, f.U, f.c, f.s, f.X, probes=probes)

@@ -24,7 +24,7 @@ from lsqi_prep.findings import errors
 from lsqi_prep.gsvd import gsvd_factors
 from lsqi_prep.table import read_table, validate_table, write_table
 
-from .test_table import assert_same, make_content
+from .test_table import assert_same, make_content, set_factors
 
 
 @pytest.fixture(scope="module")
@@ -451,3 +451,36 @@ def test_the_faults_leave_the_file_as_it_was(table, pristine):
     validate_table(table)
     assert table.read_bytes() == before
     assert os.path.getsize(table) == len(before)
+
+
+def test_a_large_model_is_checked_on_random_vectors_and_still_refused(tmp_path):
+    """Models with m k^2 >= 1e6 get the factor identities on four random vectors on load
+    (validate checks them in full); a slip in their shapes is refused all the same."""
+    rng = np.random.default_rng(21)
+    m, k = 2600, 20
+    assert m * k**2 >= 1e6
+    pts = np.arange(1, m // 2 + 1)
+    omega = np.concatenate([[0.0], np.sort(rng.random(k - 1)) * 50 + 1])
+    content = make_content()
+    big = dataclasses.replace(
+        content.models[1],
+        dofs=np.array([(p, c) for p in pts for c in (1, 2)], np.int64),
+        point_ids=pts,
+        coordinates=np.zeros((pts.size, 3)),
+        shapes=rng.standard_normal((m, k)),
+        mode_ids=np.arange(1, k + 1),
+        eigenvalues=omega**2,
+        omega=omega,
+        frequencies_hz=omega / (2 * np.pi),
+        generalized_mass=np.ones(k),
+        checks={},
+    )
+    set_factors(big)
+    content.models[1] = big
+    path = write_table(tmp_path / "t.h5", content)
+    read_table(path)
+    with h5py.File(path, "a") as f:
+        _rewrite(f, "models/maxq/shapes", _swap_rows)
+    with pytest.raises(TableError, match=r"/models/maxq/displacement: .*random vectors"):
+        read_table(path)
+    assert "factors.a_residual" in {f.code for f in errors(validate_table(path))}

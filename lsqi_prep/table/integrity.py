@@ -4,9 +4,10 @@ and validation.
 :func:`content_findings` is the one list of these checks.  The writer refuses content with an
 error among them, :func:`~lsqi_prep.table.read_table` (so ``runtime.load``) refuses a file with
 one, and :func:`~lsqi_prep.table.validate_table` and ``check`` report them.  Loading passes
-``probes``: the factor identities are then checked on a few random vectors instead of in full
-(:func:`lsqi_prep.gsvd.factor_checks`), so loading costs ``O(m k)`` per model and vector plus
-``O(k^3)``, and a table that passes in full passes with probes too.
+``probes``: the factor identities of a large model (``m k^2 >= 1e6``) are then checked on a
+few random vectors instead of in full (:func:`lsqi_prep.gsvd.factor_checks`), so loading costs
+``O(m k)`` per model and vector plus ``O(k^3)``, and a table that passes in full passes with
+probes too; smaller models are checked in full, which costs less there.
 
 Per table: finite model times in order, transitions naming models of the table, energy
 retention in [0, 1].  Per model: at least one mode and as many DOFs as modes; finite numbers
@@ -35,6 +36,8 @@ __all__ = ["FACTOR_SETS", "LOAD_PROBES", "content_findings", "factor_findings", 
 FACTOR_SETS = ("displacement", "velocity")
 #: Random vectors per factor identity when a table is loaded.
 LOAD_PROBES = 4
+#: Below this many ``m k^2`` the full identities cost less than the probes: check in full.
+_PROBE_WORK = 1e6
 _EPS = float(np.finfo(np.float64).eps)
 #: Stored condition numbers agree with the data to this relative tolerance (plus
 #: ``_COND_ULPS * eps * cond``, the rounding of the smallest singular value): generous against
@@ -71,7 +74,8 @@ def content_findings(
     thresholds : mapping, optional
         Overrides of :data:`lsqi_prep.gsvd.THRESHOLDS` for the factor checks.
     probes : int, optional
-        Check the factor identities on this many random vectors instead of in full.
+        Check the factor identities of models with ``m k^2 >= 1e6`` on this many random vectors
+        instead of in full.
     sorted_rows : bool
         Require ``dofs`` in ascending ``(point, component)`` order (format 1.1 and later);
         unique rows are required in any case.
@@ -152,6 +156,9 @@ def _factor_set(
     model: TableModel, name: str, th: dict, probes: int | None
 ) -> tuple[list[Finding], FactorChecks]:
     f = getattr(model, name)
+    m, k = np.shape(model.shapes)
+    if probes is not None and m * k * k < _PROBE_WORK:
+        probes = None
     checks = factor_checks(
         model.shapes, f["w"], f["U"], f["c"], f["s"], f["X"], f.get("V"), probes=probes
     )

@@ -329,30 +329,31 @@ class Walk:
             )
         if h5py.h5z.FILTER_FLETCHER32 not in codes:
             self.add("storage.checksum", ERROR, where, "has no fletcher32 checksum filter")
-        return self._chunk_index(ds, where)
+        return self._chunk_index(ds.id, dcpl.get_chunk(), where)
 
-    def _chunk_index(self, ds: h5py.Dataset, where: str) -> bool:
+    def _chunk_index(self, dsid, chunks: tuple, where: str) -> bool:
         """Every chunk present once, with every filter applied.
 
         HDF5 1.8 chunk indexes carry no checksum: a damaged one can hide a chunk (which then
         reads as fill values) or mark a filter as skipped (which then returns the bytes still
         shuffled).  Both show here, before the data are read.
         """
-        if ds.size == 0:
+        shape = dsid.shape
+        if 0 in shape:
             return True
-        grid = [math.ceil(n / c) for n, c in zip(ds.shape, ds.chunks, strict=True)]
+        grid = [-(-n // c) for n, c in zip(shape, chunks, strict=True)]
         expected = math.prod(grid)
-        n = ds.id.get_num_chunks()
+        n = dsid.get_num_chunks()
         problem = None
         if n != expected:
             problem = f"its chunk index lists {n} chunk(s), expected {expected}"
         positions = set()
         for i in range(n if problem is None else 0):
-            info = ds.id.get_chunk_info(i)
+            info = dsid.get_chunk_info(i)
             if info.filter_mask != 0:
                 problem = f"chunk {i} is marked as stored without filters (mask {info.filter_mask})"
                 break
-            pos = [divmod(o, c) for o, c in zip(info.chunk_offset, ds.chunks, strict=True)]
+            pos = [divmod(o, c) for o, c in zip(info.chunk_offset, chunks, strict=True)]
             positions.add(tuple(q if r == 0 else -1 for q, r in pos))
         if problem is None and positions != set(itertools.product(*map(range, grid))):
             problem = "its chunk index lists a chunk twice or at a position outside the dataset"
