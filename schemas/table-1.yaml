@@ -51,6 +51,13 @@ conventions:
     without plugins, and a corrupted chunk is reported as a read error instead of returning
     wrong numbers.
   - >-
+    **Fill values.** Since 1.1.0 every dataset's fill value is one that no data takes: the NaN
+    with bits `0x7FF800004C535146` for float64, the smallest int64 (`-2^63`) for int64, and the
+    byte `0xFF` for uint8 and strings (neither ASCII nor the start of a UTF-8 character). HDF5
+    1.8 chunk indexes carry no checksum, and a damaged one can lose a chunk, which HDF5 then
+    returns as fill values without an error; a reader refuses a dataset that holds its fill
+    value anywhere.
+  - >-
     **Scalars.** Scalars are attributes, never datasets (a scalar dataset cannot be chunked, so it
     could carry no checksum). Attributes live in the object headers, which the file format
     version used (HDF5 1.8 object header version 2, `libver=v108`) protects with its own

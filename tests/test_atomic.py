@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -189,22 +190,24 @@ def test_signal_handlers_of_the_program_are_left_alone(tmp_path):
 
 
 @pytest.fixture
-def tiny_fs(tmp_path):
+def tiny_fs():
     """A 256 KiB tmpfs where this machine allows mounting one (else the test is skipped; the
     simulated full disk above runs everywhere)."""
-    mnt = tmp_path / "tiny"
-    mnt.mkdir()
+    # Not under pytest's own temporary folder, which another pytest run may be cleaning.
+    mnt = Path(tempfile.mkdtemp(prefix="lsqi-prep-tinyfs-"))
     r = subprocess.run(
         ["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(mnt)],
         capture_output=True,
         text=True,
     )
     if r.returncode != 0:
+        mnt.rmdir()
         pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
     try:
         yield mnt
     finally:
         subprocess.run(["umount", str(mnt)], check=True)
+        mnt.rmdir()
 
 
 def test_build_onto_a_full_disk(tiny_fs):

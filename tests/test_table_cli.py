@@ -142,3 +142,36 @@ def test_two_builds_of_one_manifest_are_bit_identical(model_set):  # noqa: F811
     assert r.exit_code == 2
     assert "SOURCE_DATE_EPOCH: expected a whole number of seconds" in r.output
     assert not (model_set / "c.h5").exists()
+
+
+def test_a_second_build_of_one_output_is_refused(model_set):  # noqa: F811
+    import subprocess
+    import sys
+
+    out = model_set / "t.h5"
+    out.write_bytes(b"previous table")
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLDER, str(out)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline() == "locked\n"  # a build of out.h5 is running
+        r = _run("build", model_set / "m.yaml", "-o", out)
+        assert r.exit_code == 2, r.output
+        assert f"{out} is being written by another process (pid {holder.pid}" in r.output
+        assert out.read_bytes() == b"previous table"
+    finally:
+        holder.communicate("", timeout=30)
+    assert _run("build", model_set / "m.yaml", "-o", out).exit_code == 0
+    assert sorted(p.name for p in model_set.iterdir() if p.name.startswith(".")) == []
+
+
+_HOLDER = """
+import sys
+from lsqi_prep.atomic import output_lock
+with output_lock(sys.argv[1]):
+    print("locked", flush=True)
+    sys.stdin.read()
+"""

@@ -7,9 +7,10 @@ import time
 
 import click
 
+from ..atomic import output_lock
 from ..build import build_table
 from ..manifest import load_manifest
-from ..validate import validate_file
+from ..table import validate_table
 from ._common import (
     EXIT_FINDINGS,
     EXIT_OK,
@@ -149,9 +150,10 @@ def build(manifest, output, progress, quiet, jobs, scheduler, resume):
             )
         refuse_overwriting_inputs(output, man.inputs(), "-o")
         show = terminal if progress is None else progress
-        summary = build_table(
-            man, output, progress=progress_printer() if show and not quiet else None
-        )
+        with output_lock(output):  # a second build of this output is refused, not raced
+            summary = build_table(
+                man, output, progress=progress_printer() if show and not quiet else None
+            )
         click.echo(build_text(summary))
         return
     from ..dispersions.batch import build_set
@@ -179,7 +181,7 @@ def build(manifest, output, progress, quiet, jobs, scheduler, resume):
 @guarded
 def validate(table, as_json):
     """Check a table: schema, checksums, factor identities (exit 1 on findings)."""
-    findings = validate_file(table)
+    findings = validate_table(table)
     errors = [f for f in findings if f.severity == "error"]
     if as_json:
         doc = {"file": table, "valid": not errors, "findings": [f.as_dict() for f in findings]}
