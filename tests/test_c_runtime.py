@@ -32,6 +32,7 @@ from lsqi_prep import runtime
 from lsqi_prep.build import build_table
 from lsqi_prep.errors import LsqiError
 from lsqi_prep.manifest import load_manifest
+from lsqi_prep.table.schema import load_schema
 
 from .test_table import make_content, write_table
 
@@ -308,7 +309,7 @@ def test_models_planned_transitions_and_switch_times(tables):
     assert r.returncode == 0, r.stdout
     table = runtime.load(tables["f06"])
     lines = r.stdout.splitlines()
-    assert lines[0] == "version 1.0.0"
+    assert lines[0] == f"version {load_schema().version}"
     models = [line.split(" ", 5)[1:] for line in lines if line.startswith("model ")]
     assert [(n, float(t), int(k), int(m), label) for n, t, k, m, label in models] == [
         (

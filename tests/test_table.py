@@ -541,25 +541,15 @@ def test_validator_checks_the_content(written):
 # ---------------------------------------------------------------- reproducible output
 
 
-def test_the_bytes_depend_on_the_content_only(tmp_path, monkeypatch):
+def test_the_bytes_depend_on_the_content_only(tmp_path):
     """No object carries a modification time (HDF5 would stamp each with the second it was
     written): two writes a second apart are bit-identical."""
     import time
 
-    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
-    a = write_table(tmp_path / "a.h5", make_content(created_utc=None)).read_bytes()
+    a = write_table(tmp_path / "a.h5", make_content()).read_bytes()
     time.sleep(1.1)
-    b = write_table(tmp_path / "b.h5", make_content(created_utc=None)).read_bytes()
+    b = write_table(tmp_path / "b.h5", make_content()).read_bytes()
     assert a == b
-    assert read_table(tmp_path / "a.h5").created_utc == "2023-11-14T22:13:20Z"
-
-
-@pytest.mark.parametrize("value", ["soon", "-5", "1.5", "1e9"])
-def test_an_invalid_source_date_epoch_is_refused(tmp_path, monkeypatch, value):
-    monkeypatch.setenv("SOURCE_DATE_EPOCH", value)
-    with pytest.raises(TableError, match=rf"SOURCE_DATE_EPOCH: .*found '{re.escape(value)}'"):
-        write_table(tmp_path / "t.h5", make_content(created_utc=None))
-    assert list(tmp_path.iterdir()) == []
 
 
 def test_rows_are_stored_in_point_component_order(tmp_path):

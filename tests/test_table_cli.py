@@ -140,7 +140,7 @@ def test_two_builds_of_one_manifest_are_bit_identical(model_set):  # noqa: F811
         "build", model_set / "m.yaml", "-o", model_set / "c.h5", env={"SOURCE_DATE_EPOCH": "x"}
     )
     assert r.exit_code == 2
-    assert "SOURCE_DATE_EPOCH: expected a whole number of seconds" in r.output
+    assert "SOURCE_DATE_EPOCH: expected seconds since 1970, found 'x'" in r.output
     assert not (model_set / "c.h5").exists()
 
 

@@ -9,9 +9,9 @@ The HDF5 file is built in memory and written with plain file writes, through
 :func:`lsqi_prep.atomic.atomic_path` (a temporary file next to the target, renamed over it when
 complete, under a lock on the target).  So the HDF5 library never writes to the disk itself:
 a full disk is one clean ``OSError`` (no space left on device), not a failure deep inside
-HDF5's cache.  The bytes depend only on the content: no object carries a modification time, and
-the creation time comes from ``SOURCE_DATE_EPOCH`` when that is set, so two builds of one
-manifest are bit-identical.
+HDF5's cache.  The bytes depend only on the content: no object carries a modification time, so
+two builds of one manifest with one ``created_utc`` (``build`` takes it from
+``SOURCE_DATE_EPOCH``) are bit-identical.
 """
 
 from __future__ import annotations
@@ -21,7 +21,6 @@ import datetime
 import io
 import json
 import math
-import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
@@ -46,7 +45,7 @@ from .layout import (
 from .records import TableContent, TableModel, TableTransition
 from .schema import Member, Schema, load_schema
 
-__all__ = ["SINGLE_CHUNK_BYTES", "created_utc", "write_table"]
+__all__ = ["SINGLE_CHUNK_BYTES", "write_table"]
 
 #: Datasets up to this size are stored as a single chunk.
 SINGLE_CHUNK_BYTES = 4 << 20
@@ -73,8 +72,7 @@ def write_table(
     content : TableContent
         What to write; checked against the schema (shapes, dtypes, names) and with
         :func:`~lsqi_prep.table.content_findings` (finite values, factor identities and
-        thresholds) before anything is written.  ``created_utc`` None means now, or
-        ``SOURCE_DATE_EPOCH`` when that environment variable is set.
+        thresholds) before anything is written.  ``created_utc`` None means now.
     schema : Schema, optional
         Default: the format-1 layout.
     compress : bool
@@ -101,7 +99,7 @@ def write_table(
     content = dataclasses.replace(
         content,
         models=[_rows_sorted(m) for m in content.models],
-        created_utc=created_utc() if content.created_utc is None else content.created_utc,
+        created_utc=content.created_utc or _now_utc(),
     )
     image = _image(content, schema, compress)
     found = errors(content_findings(content))
@@ -115,33 +113,8 @@ def write_table(
     return target
 
 
-def created_utc(environ: Mapping[str, str] | None = None) -> str:
-    """The creation time a new table records: ``SOURCE_DATE_EPOCH`` if set, else now (UTC).
-
-    ``SOURCE_DATE_EPOCH`` (https://reproducible-builds.org/specs/source-date-epoch/) is a
-    whole number of seconds since 1970-01-01 00:00:00 UTC.
-
-    Raises
-    ------
-    TableError
-        ``SOURCE_DATE_EPOCH`` set to anything but a whole number of seconds.
-    """
-    env = os.environ if environ is None else environ
-    text = env.get("SOURCE_DATE_EPOCH")
-    if text is None or text == "":
-        when = datetime.datetime.now(datetime.UTC)
-    else:
-        try:
-            seconds = int(text.strip())
-            if seconds < 0 or not text.strip().isdigit():
-                raise ValueError
-            when = datetime.datetime.fromtimestamp(seconds, datetime.UTC)
-        except (ValueError, OverflowError, OSError):
-            raise TableError(
-                "SOURCE_DATE_EPOCH: expected a whole number of seconds since "
-                f"1970-01-01T00:00:00Z, found {text!r}"
-            ) from None
-    return when.strftime("%Y-%m-%dT%H:%M:%SZ")
+def _now_utc() -> str:
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def _rows_sorted(model: TableModel) -> TableModel:
