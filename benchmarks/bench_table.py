@@ -102,7 +102,7 @@ def _figures(path: Path, repeat: int) -> dict:
     out["of which the walk (layout, chunk indexes, checksums)"] = _cpu(
         lambda: walk_file(path, schema), repeat
     )
-    out["of which the content checks (factor identities on 4 vectors)"] = _cpu(
+    out["of which the content checks (as loading runs them)"] = _cpu(
         lambda: content_findings(content, probes=LOAD_PROBES), repeat
     )
     out["content checks with the identities in full (validate)"] = _cpu(
