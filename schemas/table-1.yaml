@@ -1,9 +1,9 @@
 # Layout of the lsqi-prep lookup table, format 1.
 #
-# This file is the one source of truth for the table: lsqi_prep/table.py writes, reads and
-# validates from it, and lsqi_prep/schema.py renders schemas/table-1.md from it (together with
-# schemas/runtime-guide.md).  Regenerate the documentation after any change:
-#     .venv/bin/python -m lsqi_prep.schema
+# This file is the one source of truth for the table: the package lsqi_prep/table/ writes, reads
+# and validates from it, and lsqi_prep/table/schema.py renders schemas/table-1.md from it
+# (together with schemas/runtime-guide.md).  Regenerate the documentation after any change:
+#     .venv/bin/python -m lsqi_prep.table
 #
 # Member keys
 #   name      HDF5 name of the attribute or dataset
@@ -19,7 +19,7 @@
 #   encoding  how a text field is stored: 'json' (JSON text in a string) or 'utf-8' (bytes, uint8)
 
 format: lsqi-prep-table
-version: "1.0.0"
+version: "1.1.0"
 title: lsqi-prep lookup table, format 1
 
 description: |
@@ -50,6 +50,13 @@ conventions:
     fletcher32. No other filter is used, so any HDF5 1.8 or later library reads the table
     without plugins, and a corrupted chunk is reported as a read error instead of returning
     wrong numbers.
+  - >-
+    **Fill values.** Since 1.1.0 every dataset's fill value is one that no data takes: the NaN
+    with bits `0x7FF800004C535146` for float64, the smallest int64 (`-2^63`) for int64, and the
+    byte `0xFF` for uint8 and strings (neither ASCII nor the start of a UTF-8 character). HDF5
+    1.8 chunk indexes carry no checksum, and a damaged one can lose a chunk, which HDF5 then
+    returns as fill values without an error; a reader refuses a dataset that holds its fill
+    value anywhere.
   - >-
     **Scalars.** Scalars are attributes, never datasets (a scalar dataset cannot be chunked, so it
     could carry no checksum). Attributes live in the object headers, which the file format
@@ -214,7 +221,7 @@ groups:
         shape: []
         units: ''
         required: true
-        value: "1.0.0"
+        value: "1.1.0"
         meaning: semantic version of the format ("MAJOR.MINOR.PATCH")
       - name: tool_version
         dtype: string
@@ -285,14 +292,33 @@ groups:
     description: A container with one group per model.
 
   - path: /models/{model}
-    description: One model (mode set) at the selected gridpoint DOFs.
+    description: >-
+      One model (mode set) at the selected gridpoint DOFs. Its own name and time (since 1.1.0)
+      tie the group to its entry of /model_names: a group renamed or moved is refused.
+    attributes:
+      - name: name
+        dtype: string
+        shape: []
+        units: ''
+        required: false
+        field: name
+        meaning: the model's name, equal to the group's name and its entry of /model_names (written since 1.1.0)
+      - name: time
+        dtype: <f8
+        shape: []
+        units: s
+        required: false
+        field: time
+        meaning: the model's flight time, equal to its entry of /model_times (written since 1.1.0)
     datasets:
       - name: dofs
         dtype: <i8
         shape: [m, 2]
         units: ''
         required: true
-        meaning: selected DOFs, (point id, component); component 1..6 = T1 T2 T3 R1 R2 R3, 0 for scalar points
+        meaning: >-
+          selected DOFs, (point id, component); component 1..6 = T1 T2 T3 R1 R2 R3, 0 for scalar
+          points; unique, and since 1.1.0 in ascending (point, component) order
       - name: point_ids
         dtype: <i8
         shape: [p]
