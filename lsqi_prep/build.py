@@ -155,12 +155,10 @@ def build_table(
         tool_version=__version__,
         created_utc=created_utc,
     )
-    write_table(output, content)
-    warnings = [
-        f"model {m.record.name}: {f.message}"
-        for m in models
-        for f in m.displacement.checks.findings()
-    ]
+    found: list = []
+    write_table(output, content, warnings=found)
+    # Exactly what `validate` would report of this table, both factor sets.
+    warnings = [f"{f.path}: {f.message}" for f in found]
     summary = [
         {
             "name": m.record.name,

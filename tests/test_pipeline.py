@@ -178,3 +178,18 @@ def test_convert_and_inspect(model_set):
     assert doc["subcases"][0]["normalization"] == "max"
     r = _run("inspect", model_set / "missing.csv")
     assert r.exit_code == 2 and "missing.csv: no such file" in r.output
+
+
+def test_build_warns_of_exactly_what_validate_reports(tmp_path):
+    from lsqi_prep.table import validate_table
+    from tests.test_select_build import sample_manifest
+
+    path = sample_manifest(tmp_path, {"ranges": [[120, 155]]})
+    out = tmp_path / "t.h5"
+    res = CliRunner().invoke(main, ["build", str(path), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    warned = sorted(
+        ln.split("warning: ", 1)[1] for ln in res.output.splitlines() if "warning: " in ln
+    )
+    found = sorted(f"{f.path}: {f.message}" for f in validate_table(out) if f.severity == "warning")
+    assert warned == found and len(found) > 2

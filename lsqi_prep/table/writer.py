@@ -53,7 +53,12 @@ _GZIP_LEVEL = 4
 
 
 def write_table(
-    path: str | Path, content: TableContent, *, schema: Schema | None = None, compress: bool = True
+    path: str | Path,
+    content: TableContent,
+    *,
+    schema: Schema | None = None,
+    compress: bool = True,
+    warnings: list | None = None,
 ) -> Path:
     """Write a lookup table, atomically.
 
@@ -77,6 +82,9 @@ def write_table(
         Default: the format-1 layout.
     compress : bool
         gzip + shuffle on every dataset (fletcher32 is always on).
+    warnings : list, optional
+        Receives the content's findings that are not errors (what ``validate`` would report
+        as warnings), for the caller to show.
 
     Returns
     -------
@@ -102,7 +110,10 @@ def write_table(
         created_utc=content.created_utc or _now_utc(),
     )
     image = _image(content, schema, compress)
-    found = errors(content_findings(content))
+    findings = content_findings(content)
+    found = errors(findings)
+    if warnings is not None:
+        warnings.extend(f for f in findings if f.severity != "error")
     if found:
         raise TableError(
             f"{path}: not written, the table would fail validation: " + findings_message(found)
