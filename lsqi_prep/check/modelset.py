@@ -385,9 +385,19 @@ def check_modelset(
     if transitions is None:
         r = config.modelset["energy_retention"]
         transitions = [(a.name, b.name, r, r) for a, b in zip(models, models[1:], strict=False)]
+    finite = {m.name: bool(np.isfinite(m.modes.shapes).all()) for m in models}
     for a_name, b_name, rho_v, rho_t in transitions:
         a, b = by[a_name], by[b_name]
         at = {"file": file, "model": f"{a_name} -> {b_name}"}
+        broken = [n for n in (a_name, b_name) if not finite[n]]
+        if broken:
+            out.add(
+                "MX009-skipped",
+                f"mode shapes of {' and '.join(broken)} hold NaN or infinite values (see "
+                "MS002), so modes are not tracked and energies not forecast",
+                **at,
+            )
+            continue
         common = _common(a.modes, b.modes)
         need = max(a.modes.n_modes, b.modes.n_modes)
         if common.shape[0] < need:
