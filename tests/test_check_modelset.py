@@ -218,7 +218,9 @@ def test_manifest_geometry_missing_grids_and_undefined_frames(tmp_path):
 
 @pytest.mark.parametrize("column", [4, 6, 9])
 def test_a_nan_in_one_model_skips_its_transitions_with_a_finding(tmp_path, column):
-    sets = [beam_modeset(ei_y=2.2e6, fuel=f) for f in (40.0, 30.0, 20.0)]
+    # Equal bending stiffness in both planes: the modes come in repeated pairs, which are
+    # matched as subspaces (where a NaN used to end in an internal error).
+    sets = [beam_modeset(fuel=f) for f in (40.0, 30.0, 20.0)]
     shapes = sets[1].shapes.copy()
     shapes[0, column] = np.nan  # an elastic mode, at a fit DOF (point 1)
     sets[1] = sets[1].replace(shapes=shapes)
@@ -227,3 +229,4 @@ def test_a_nan_in_one_model_skips_its_transitions_with_a_finding(tmp_path, colum
     assert [f.code for f in rep.findings if f.severity == "error"] == ["MS002-nonfinite"]
     skipped = [f for f in rep.findings if f.code == "MX009-skipped"]
     assert [f.model for f in skipped] == ["t0 -> t1", "t1 -> t2"]
+    assert all("t1 hold NaN or infinite values" in f.message for f in skipped)
