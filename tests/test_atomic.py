@@ -65,18 +65,28 @@ def test_simulated_full_disk_names_the_output(tmp_path, monkeypatch, where):
     assert _leftovers(tmp_path) == []
 
 
-def test_an_unwritable_folder_names_the_output(tmp_path):
-    if os.geteuid() == 0:
-        pytest.skip("root may write into any folder")
+def test_an_unwritable_folder_names_the_output(tmp_path, monkeypatch):
     folder = tmp_path / "ro"
     folder.mkdir()
-    folder.chmod(0o500)
+    if os.geteuid() == 0:
+        # root writes into any folder: refuse the way the kernel refuses everyone else.
+        real = os.open
+
+        def refuse(path, flags, *args, **kwargs):
+            if str(path).startswith(str(folder)) and flags & os.O_CREAT:
+                raise PermissionError(13, "Permission denied", str(path))
+            return real(path, flags, *args, **kwargs)
+
+        monkeypatch.setattr(os, "open", refuse)
+    else:
+        folder.chmod(0o500)
     try:
         with pytest.raises(OutputError, match=r"cannot write .*ro/out.txt: permission denied"):
             with atomic_text(folder / "out.txt") as f:
                 f.write("x")
     finally:
         folder.chmod(0o700)
+    assert list(folder.iterdir()) == []
 
 
 def test_stale_temporary_files_of_the_output_are_removed(tmp_path):
