@@ -133,7 +133,7 @@ class SecularProblem:
             gb += g * g
         a2 = alpha * alpha
         if phi <= a2:
-            return self._c * beta / self._c2, 0.0, 0, 1
+            return beta / self._c, 0.0, 0, 1
 
         # phi(mu) <= ||gamma o beta||^2 / mu^2, so the root lies below this.
         hi = math.sqrt(gb) / alpha

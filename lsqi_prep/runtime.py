@@ -147,12 +147,26 @@ class Transition:
         self._vel = SecularProblem(v["c"], v["s"])
         # pinv(A) = X C^-1 U^T for any GSVD of a full-column-rank A (A = U C X^-1).
         self.P = v["X"] @ (self.W_velocity / v["c"][:, None])
-        self._omega_src2 = source.omega**2
+        self._energy_src = np.vstack([source.omega**2, np.ones(source.n_modes)])
         self._omega_dst = target.omega
-        self._A = target.shapes
+        # Fit residuals from the triangular factor of [A, S]: ||A x - S eta|| = ||R [x; -eta]||
+        # and ||S eta|| = ||R [0; eta]||, small products instead of m-row ones per state.
+        self._R = np.linalg.qr(np.hstack([target.shapes, self.S]), mode="r")
         self._rho = self.energy_retention
         # beta of both problems from one product: rows :k displacement, k: velocity.
         self._W = np.vstack([self.W_displacement, self.W_velocity])
+
+    def _refuse(self, E: np.ndarray) -> None:
+        """Name the entry of a state that is not a finite number (or its overflow)."""
+        bad = np.argwhere(~np.isfinite(E))
+        if bad.size:
+            i, j = (int(v) for v in bad[0])
+            key = ("eta", "eta_dot")[j]
+            raise SelectionError(f"state: {key}[{i}] is {E[i, j]}; expected finite numbers")
+        raise SelectionError(
+            "state: the energy of the state overflows (values near 1e154 or beyond); "
+            "expected a physical state"
+        )
 
     def apply(self, eta, eta_dot) -> TransitionResult:
         """Carry a state across the switch.
@@ -174,24 +188,21 @@ class Transition:
         # Both problems side by side as the columns of (k, 2) arrays: each product below is
         # one numpy call for the displacement and the velocity fit together.
         k = self.S.shape[1]
-        E = np.empty((k, 2))
         try:
+            E = np.empty((k, 2))
+            if len(eta) != k or len(eta_dot) != k:
+                raise ValueError
             E[:, 0] = eta
             E[:, 1] = eta_dot
-        except ValueError:
+        except (TypeError, ValueError):
             raise SelectionError(
                 f"state: expected eta and eta_dot of length {k} (modes of {self.source.name!r}), "
-                f"found lengths {np.size(eta)} and {np.size(eta_dot)}"
+                f"found shapes {np.shape(eta)} and {np.shape(eta_dot)}"
             ) from None
-        if not np.isfinite(E).all():
-            bad = np.argwhere(~np.isfinite(E))[0]
-            key = ("eta", "eta_dot")[bad[1]]
-            raise SelectionError(
-                f"state: {key}[{bad[0]}] is {E[bad[0], bad[1]]}; expected finite numbers"
-            )
-        E2 = E * E
-        V0 = float(self._omega_src2 @ E2[:, 0])
-        T0 = float(E2[:, 1].sum())
+        # Both energies from one product: [omega_src^2; 1] @ [eta^2, eta_dot^2].
+        (V0, _), (_, T0) = (self._energy_src @ (E * E)).tolist()
+        if not (math.isfinite(V0) and math.isfinite(T0)):
+            self._refuse(E)
         mu_d = mu_v = 0.0
         it_d = it_v = 0
         case_d = case_v = self.method
@@ -211,14 +222,17 @@ class Transition:
         else:
             x = np.zeros(self.target.n_modes)
             xd = np.zeros(self.target.n_modes)
-        # Fit residuals ||A x - b|| / ||b|| of both problems, b = S eta.
-        Xn = np.empty((x.size, 2))
-        Xn[:, 0] = x
-        Xn[:, 1] = xd
-        SB = self.S @ E
-        R = self._A @ Xn - SB
-        nr = np.sqrt(np.einsum("ij,ij->j", R, R)).tolist()
-        nb = np.sqrt(np.einsum("ij,ij->j", SB, SB)).tolist()
+        # Fit residuals ||A x - b|| / ||b|| of both problems, b = S eta: columns
+        # [x; -eta], [xd; -eta_dot], [0; eta], [0; eta_dot] through R.
+        kt = x.size
+        Z = np.zeros((kt + k, 4))
+        Z[:kt, 0] = x
+        Z[:kt, 1] = xd
+        Z[kt:, :2] = -E
+        Z[kt:, 2:] = E
+        RZ = self._R @ Z
+        nr0, nr1, nb0, nb1 = np.sqrt(np.einsum("ij,ij->j", RZ, RZ)).tolist()
+        nr, nb = (nr0, nr1), (nb0, nb1)
         wx = self._omega_dst * x
         V1 = float(wx @ wx)
         T1 = float(xd @ xd)
