@@ -170,3 +170,22 @@ def test_stream_carries_each_line_and_reports_bad_lines_in_place(table):
     assert out[3]["method"] == "pinv" and out[3]["energy_retention"] == [0.5, 0.25]
     assert out[5]["from"] == "t120" and out[5]["to"] == "t125"
     assert out[5]["energy_retention"] == list(tab.planned_retention("t120", "t125"))
+
+
+@pytest.mark.parametrize(
+    "eta, match",
+    [
+        ([1.0], r"found shapes \(1,\)"),
+        (1.0, r"found shapes \(\)"),
+        ([[0.0]] * 10, r"found shapes \(10, 1\)"),
+        ([0.0] * 9 + [float("nan")], r"eta\[9\] is nan"),
+        ([0.0] * 9 + [1e200], "overflows"),
+    ],
+)
+def test_apply_refuses_states_of_the_wrong_shape_or_not_finite(table, eta, match):
+    from lsqi_prep.errors import SelectionError
+    from lsqi_prep.runtime import load
+
+    tr = load(table).transition("t060", "t075")
+    with pytest.raises(SelectionError, match=match):
+        tr.apply(eta, [0.0] * 10)
