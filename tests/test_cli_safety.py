@@ -179,7 +179,6 @@ def test_stream_carries_each_line_and_reports_bad_lines_in_place(table):
         (1.0, r"found shapes \(\)"),
         ([[0.0]] * 10, r"found shapes \(10, 1\)"),
         ([0.0] * 9 + [float("nan")], r"eta\[9\] is nan"),
-        ([0.0] * 9 + [1e200], "overflows"),
     ],
 )
 def test_apply_refuses_states_of_the_wrong_shape_or_not_finite(table, eta, match):
@@ -189,3 +188,16 @@ def test_apply_refuses_states_of_the_wrong_shape_or_not_finite(table, eta, match
     tr = load(table).transition("t060", "t075")
     with pytest.raises(SelectionError, match=match):
         tr.apply(eta, [0.0] * 10)
+
+
+def test_apply_refuses_a_state_whose_energy_overflows(table):
+    from lsqi_prep.errors import SelectionError
+    from lsqi_prep.runtime import load
+
+    tr = load(table).transition("t060", "t075")
+    # numpy warns of the overflow in the energy; the state is refused all the same.
+    with (
+        pytest.warns(RuntimeWarning, match="overflow"),
+        pytest.raises(SelectionError, match="overflows"),
+    ):
+        tr.apply([0.0] * 9 + [1e200], [0.0] * 10)
