@@ -85,6 +85,10 @@ class ModeSet:
     normalization : str
         ``"mass"`` (``phi^T M phi = 1``), ``"max"`` (Nastran NORM=MAX) or ``"unknown"``.
     provenance : Provenance or None
+    rigid : (n_modes,) bool or None
+        Modes a rigid-body rule classified as rigid (``None``: not classified).  A rigid mode
+        has ``omega`` exactly 0 whatever eigenvalue was printed (MATH.md section 1), so it is
+        an unconstrained column of the fit and carries no strain energy.
     """
 
     point_ids: np.ndarray
@@ -98,6 +102,7 @@ class ModeSet:
     subcase: int | None = None
     normalization: str = "unknown"
     provenance: Provenance | None = None
+    rigid: np.ndarray | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -133,6 +138,13 @@ class ModeSet:
                 if v.size != n_modes:
                     raise RecordError(f"{name}: expected {n_modes} entries, found {v.size}")
                 set_(self, name, frozen(v))
+        if self.rigid is not None:
+            r = np.asarray(self.rigid).reshape(-1)
+            if r.size != n_modes or r.dtype.kind not in "bui":
+                raise RecordError(
+                    f"rigid: expected {n_modes} true/false flags, found {r.size} of {r.dtype}"
+                )
+            set_(self, "rigid", frozen(r.astype(bool)))
         for name, v in (
             ("point_ids", point_ids),
             ("point_types", point_types),
@@ -154,8 +166,10 @@ class ModeSet:
 
     @property
     def omega(self) -> np.ndarray:
-        """Circular frequencies in rad/s, ``sqrt(max(eigenvalue, 0))``: (n_modes,) float64."""
-        return np.sqrt(np.clip(self.eigenvalues, 0.0, None))
+        """Circular frequencies in rad/s, ``sqrt(max(eigenvalue, 0))``, exactly 0 for the modes
+        classified rigid (``rigid``): (n_modes,) float64."""
+        w = np.sqrt(np.clip(self.eigenvalues, 0.0, None))
+        return w if self.rigid is None else np.where(self.rigid, 0.0, w)
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -190,7 +204,29 @@ class ModeSet:
             eigenvalues=self.eigenvalues[idx],
             generalized_mass=pick(self.generalized_mass),
             generalized_stiffness=pick(self.generalized_stiffness),
+            rigid=pick(self.rigid),
         )
+
+    def classify_rigid(self, mask) -> ModeSet:
+        """The same modes with ``rigid`` set to ``mask`` ((n_modes,) bool)."""
+        return self.replace(rigid=np.asarray(mask, dtype=bool))
+
+    def scale_rotations(self, length_scale: float) -> ModeSet:
+        """Rotational rows (components 4..6) multiplied by ``length_scale``.
+
+        A characteristic length (model length units per radian) turns rotations into
+        displacements, so that rows of both kinds can be fitted and conditioned together
+        (MATH.md section 6).  Translations, scalar and extra points are left as they are.
+        """
+        scale = float(length_scale)
+        if not (np.isfinite(scale) and scale > 0):
+            raise SelectionError(f"length_scale: expected a finite length > 0, found {scale!r}")
+        rot = self.dofs[:, 1] >= 4
+        if scale == 1.0 or not np.any(rot):
+            return self
+        shapes = self.shapes.copy()
+        shapes[rot] *= scale
+        return self.replace(shapes=shapes)
 
     def dof_index(self, dofs: np.ndarray) -> np.ndarray:
         """Row positions of ``dofs`` ((n, 2) int) in this mode set.

@@ -2,10 +2,8 @@
 
 For consecutive models (flight order) on the DOFs both share:
 
-- modes are tracked by MAC, with a one-to-one assignment (Hungarian) so that no mode is used
-  twice; groups of near-repeated modes (pitch/yaw pairs, the rigid-body modes) are judged as
-  subspaces by their principal angles (``scipy.linalg.subspace_angles``), since any rotation
-  within such a group is an equally valid eigenbasis;
+- modes are tracked by MAC (:mod:`lsqi_prep.tracking`: a one-to-one assignment, near-repeated
+  groups judged as subspaces by their principal angles);
 - lost, new and swapped (order-changed) modes are reported;
 - for representative states (each source mode excited alone at unit energy, and a few random
   states) the energy ratios ``V1/V0`` and ``T1/T0`` of the unconstrained pinv fit are set
@@ -19,17 +17,18 @@ The mode sets given here must be mass-normalized (MATH.md section 1).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
+from .. import tracking
 from ..errors import LsqiError
 from ..factors import model_record
 from ..modeset import ModeSet
-from ..runtime import Transition
+from ..runtime import Transition, source_dofs
 from ..table import TableModel
+from ..tracking import Tracking, common_dofs, mac_matrix
 from .config import CheckConfig
 from .findings import Collector
 
@@ -53,6 +52,9 @@ MODELSET_CODES = (
     "MX007-twang",
     "MX008-residual",
     "MX009-skipped",
+    "MX010-event",
+    "MX011-event-retention",
+    "MX012-unexplained",
 )
 
 
@@ -74,6 +76,9 @@ class ModelInput:
         The model as the build would store it (at ``fit_dofs``): the energy forecast then
         runs the runtime's transition on exactly what a simulator gets.  When None, a record
         is formed from ``modes`` at the fit DOFs.
+    mass : float or None
+        Total mass implied by the rigid-body modes of the file
+        (:func:`lsqi_prep.prepare.rigid_body_mass`), for event reports.
     """
 
     name: str
@@ -81,71 +86,10 @@ class ModelInput:
     rigid: np.ndarray
     fit_dofs: np.ndarray | None = None
     record: TableModel | None = None
+    mass: float | None = None
 
 
-def _common(a: ModeSet, b: ModeSet) -> np.ndarray:
-    """DOFs of ``b`` that ``a`` also has, in ``b``'s order: (n, 2) int64."""
-    ka = a.dofs[:, 0] * 8 + a.dofs[:, 1]
-    kb = b.dofs[:, 0] * 8 + b.dofs[:, 1]
-    return b.dofs[np.isin(kb, ka)]
-
-
-def mac_matrix(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
-    """Modal assurance criterion of every column pair: (ka, kb) in [0, 1].
-
-    ``MAC_ij = (a_i . b_j)^2 / (|a_i|^2 |b_j|^2)`` on the rows given (unweighted: the mass
-    matrix is not available); a zero column has MAC 0 with everything.
-    """
-    na = np.sum(pa * pa, axis=0)
-    nb = np.sum(pb * pb, axis=0)
-    denom = np.outer(na, nb)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mac = (pa.T @ pb) ** 2 / denom
-    return np.where(denom > 0, mac, 0.0)
-
-
-def _groups(ms: ModeSet, rigid: np.ndarray, rtol: float) -> list[np.ndarray]:
-    """Positions of near-repeated groups: the rigid modes, then elastic modes whose sorted
-    frequencies chain within ``rtol`` of each other.  Singletons are not listed."""
-    out = []
-    if rigid.sum() >= 2:
-        out.append(np.flatnonzero(rigid))
-    el = np.flatnonzero(~rigid)
-    el = el[np.argsort(ms.eigenvalues[el], kind="stable")]
-    f = ms.omega[el]
-    start = 0
-    for i in range(1, el.size + 1):
-        if i == el.size or not (f[i] - f[i - 1] <= rtol * f[i]):
-            if i - start >= 2:
-                out.append(el[start:i])
-            start = i
-    return out
-
-
-@dataclasses.dataclass(frozen=True)
-class Tracking:
-    """How the modes of one model continue in the next.
-
-    Attributes
-    ----------
-    pairs : list of (int, int, float)
-        ``(source position, target position, MAC)`` of the matched modes.
-    subspaces : list of (tuple, tuple, float)
-        Near-repeated groups matched as subspaces: source positions, target positions and the
-        largest principal angle in degrees.
-    lost, new : list of int
-        Unmatched source / target positions.
-    swapped : list of ((int, int), (int, int))
-        Pairs of matches whose order differs: ``((a1, b1), (a2, b2))`` with a1 < a2, b1 > b2.
-    mac : (ka, kb) float64
-    """
-
-    pairs: list
-    subspaces: list
-    lost: list
-    new: list
-    swapped: list
-    mac: np.ndarray
+_common = common_dofs
 
 
 def track_modes(
@@ -156,77 +100,19 @@ def track_modes(
     config: CheckConfig,
     dofs: np.ndarray | None = None,
 ) -> Tracking:
-    """Track the modes of ``src`` into ``dst`` on ``dofs`` (default: the DOFs both have).
-
-    Parameters
-    ----------
-    src, dst : ModeSet
-    rigid_src, rigid_dst : (k,) bool
-    config : CheckConfig
-        ``modelset.mac_match``, ``repeated_rtol``, ``subspace_angle_deg``.
-    dofs : (m, 2) int, optional
-    """
+    """:func:`lsqi_prep.tracking.track_modes` with the thresholds of ``config.modelset``
+    (``mac_match``, ``repeated_rtol``, ``subspace_angle_deg``)."""
     c = config.modelset
-    dofs = _common(src, dst) if dofs is None else np.asarray(dofs, dtype=np.int64)
-    pa = src.restrict(dofs).shapes
-    pb = dst.restrict(dofs).shapes
-    mac = mac_matrix(pa, pb)
-    rows, cols = scipy.optimize.linear_sum_assignment(mac, maximize=True)
-    assigned = dict(zip(rows.tolist(), cols.tolist(), strict=True))
-    ok = {i: j for i, j in assigned.items() if mac[i, j] >= c["mac_match"]}
-
-    subspaces = []
-    in_group_src: dict[int, tuple] = {}  # position -> (side, group number)
-    in_group_dst: dict[int, tuple] = {}
-    # A group matches as a whole when the span of its modes and the span of their partners
-    # are close; then no mode of it is lost, whatever the individual MACs.
-    for side, groups in (
-        ("src", _groups(src, rigid_src, c["repeated_rtol"])),
-        ("dst", _groups(dst, rigid_dst, c["repeated_rtol"])),
-    ):
-        inverse = {j: i for i, j in assigned.items()}
-        for g_id, g in enumerate(groups):
-            if side == "src":
-                ga = [int(i) for i in g if int(i) in assigned]
-                gb = [assigned[i] for i in ga]
-            else:
-                gb = [int(j) for j in g if int(j) in inverse]
-                ga = [inverse[j] for j in gb]
-            if len(ga) < 2:
-                continue
-            for i in ga:
-                in_group_src[i] = (side, g_id)
-            for j in gb:
-                in_group_dst[j] = (side, g_id)
-            angle = float(np.degrees(np.max(scipy.linalg.subspace_angles(pa[:, ga], pb[:, gb]))))
-            if angle <= c["subspace_angle_deg"]:
-                individually = all(i in ok for i in ga)
-                for i, j in zip(ga, gb, strict=True):
-                    ok.setdefault(i, j)
-                if not individually:
-                    subspaces.append((tuple(ga), tuple(gb), angle))
-    pairs = sorted((i, j, float(mac[i, j])) for i, j in ok.items())
-    lost = [i for i in range(src.n_modes) if i not in ok]
-    used = set(ok.values())
-    new = [j for j in range(dst.n_modes) if j not in used]
-    swapped = []
-    order = np.argsort(src.eigenvalues, kind="stable")
-    rank_src = np.empty(src.n_modes, dtype=np.int64)
-    rank_src[order] = np.arange(src.n_modes)
-    order_b = np.argsort(dst.eigenvalues, kind="stable")
-    rank_dst = np.empty(dst.n_modes, dtype=np.int64)
-    rank_dst[order_b] = np.arange(dst.n_modes)
-    for x in range(len(pairs)):
-        for y in range(x + 1, len(pairs)):
-            (a1, b1, _), (a2, b2, _) = pairs[x], pairs[y]
-            same = (a1 in in_group_src and in_group_src.get(a1) == in_group_src.get(a2)) or (
-                b1 in in_group_dst and in_group_dst.get(b1) == in_group_dst.get(b2)
-            )
-            if same:
-                continue  # order within a near-repeated group means nothing
-            if (rank_src[a1] - rank_src[a2]) * (rank_dst[b1] - rank_dst[b2]) < 0:
-                swapped.append(((a1, b1), (a2, b2)))
-    return Tracking(pairs, subspaces, lost, new, swapped, mac)
+    return tracking.track_modes(
+        src,
+        dst,
+        rigid_src,
+        rigid_dst,
+        mac_match=c["mac_match"],
+        repeated_rtol=c["repeated_rtol"],
+        subspace_angle_deg=c["subspace_angle_deg"],
+        dofs=dofs,
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -258,7 +144,11 @@ class EnergyForecast:
 
 
 def energy_forecast(
-    src: ModelInput, dst: ModelInput, config: CheckConfig, rho: tuple[float, float] | None = None
+    src: ModelInput,
+    dst: ModelInput,
+    config: CheckConfig,
+    rho: tuple[float, float] | None = None,
+    judged: Sequence[int] | None = None,
 ) -> EnergyForecast:
     """pinv and LSQI energy ratios of the transition ``src -> dst``, as the runtime applies it.
 
@@ -275,6 +165,9 @@ def energy_forecast(
         both have).
     rho : (float, float), optional
         Energy retention (potential, kinetic); default ``modelset.energy_retention``.
+    judged : sequence of int, optional
+        Source mode positions whose states the residual is judged on (at an event: the modes
+        that continue in the target); default every state, random ones included.
 
     Raises
     ------
@@ -289,7 +182,7 @@ def energy_forecast(
         dofs = _common(src.modes, dst.modes) if dst.fit_dofs is None else dst.fit_dofs
         target = model_record(dst.modes, dofs, name=dst.name).record
     source = src.record
-    if source is None or not _has(source.dofs, target.dofs):
+    if source is None or not _has(source_dofs(source)[0], target.dofs):
         source = model_record(src.modes, target.dofs, name=src.name).record
     pinv = Transition(source, target, "pinv", rho)
     lsqi = Transition(source, target, "lsqi", rho)
@@ -298,11 +191,15 @@ def energy_forecast(
     ids = src.modes.mode_ids
     k = src.modes.n_modes
 
-    # Columns of generalized states, each of unit energy.
+    # Columns of generalized states, each of unit energy, and whether the residual of each
+    # is judged.
+    keep = set(range(k)) if judged is None else {int(i) for i in judged}
     disp = [np.eye(k)[:, i] / om_src[i] for i in el]
     disp_names = [f"source mode {ids[i]} displaced" for i in el]
+    disp_judged = [int(i) in keep for i in el]
     vel = [np.eye(k)[:, i] for i in range(k)]
     vel_names = [f"source mode {ids[i]} moving" for i in range(k)]
+    vel_judged = [i in keep for i in range(k)]
     rng = np.random.default_rng(c["seed"])
     for r in range(c["random_states"]):
         if el.size:
@@ -310,9 +207,11 @@ def energy_forecast(
             e[el] = rng.standard_normal(el.size) / om_src[el]
             disp.append(e / np.sqrt(np.sum((om_src * e) ** 2)))
             disp_names.append(f"random state {r + 1}")
+            disp_judged.append(judged is None)
         v = rng.standard_normal(k)
         vel.append(v / np.linalg.norm(v))
         vel_names.append(f"random state {r + 1}")
+        vel_judged.append(judged is None)
 
     worst = {"pv": (-np.inf, ""), "pt": (-np.inf, ""), "res": (-np.inf, "")}
     lv, lt = [], []
@@ -322,20 +221,22 @@ def energy_forecast(
             worst[key] = (value, name)
 
     zero = np.zeros(k)
-    for eta, name in zip(disp, disp_names, strict=True):
+    for eta, name, j in zip(disp, disp_names, disp_judged, strict=True):
         if not np.any(pinv.S @ eta):
             continue
         d = lsqi.apply(eta, zero).diagnostics
         note("pv", pinv.apply(eta, zero).diagnostics.potential_after, name)
         lv.append(d.potential_after)
-        note("res", d.displacement_residual, name)
-    for eta_dot, name in zip(vel, vel_names, strict=True):
+        if j:
+            note("res", d.displacement_residual, name)
+    for eta_dot, name, j in zip(vel, vel_names, vel_judged, strict=True):
         if not np.any(pinv.S @ eta_dot):
             continue
         d = lsqi.apply(zero, eta_dot).diagnostics
         note("pt", pinv.apply(zero, eta_dot).diagnostics.kinetic_after, name)
         lt.append(d.kinetic_after)
-        note("res", d.velocity_residual, name)
+        if j:
+            note("res", d.velocity_residual, name)
 
     def span(v):
         return (min(v), max(v)) if v else (np.nan, np.nan)
@@ -345,7 +246,7 @@ def energy_forecast(
         pinv_t=worst["pt"][0] if lt else np.nan,
         lsqi_v=span(lv),
         lsqi_t=span(lt),
-        residual=worst["res"][0] if (lv or lt) else np.nan,
+        residual=worst["res"][0] if worst["res"][1] else np.nan,
         pinv_v_state=worst["pv"][1],
         pinv_t_state=worst["pt"][1],
         residual_state=worst["res"][1],
@@ -366,8 +267,17 @@ def check_modelset(
     *,
     transitions: Sequence[tuple[str, str, float, float]] | None = None,
     file: str | None = None,
+    events: Mapping | None = None,
 ) -> None:
-    """MX001..MX009 over a model set.
+    """MX001..MX012 over a model set.
+
+    A transition across an event (a separation: grids leave) is judged by what an event
+    should look like: one MX010 report (grids leaving, modes lost with the departing
+    structure, new modes, the planned retention beside the mass ratio of the rigid-body
+    modes), MX011 when the planned retention keeps all the energy although grids leave, and
+    the LSQI residual judged on the modes that continue.  A transition without an event
+    whose two mode sets span different motions is MX012 (a model in other frames or units
+    looks like that).
 
     Parameters
     ----------
@@ -379,6 +289,8 @@ def check_modelset(
         Default: consecutive models, ``modelset.energy_retention``.
     file : str, optional
         The manifest, as findings name it.
+    events : mapping of (from, to) to lsqi_prep.segments.Event, optional
+        The transitions that cross an event.
     """
     out.ran_on(file, MODELSET_CODES)
     by = {m.name: m for m in models}
@@ -422,15 +334,114 @@ def check_modelset(
                     **at,
                 )
                 continue
-        _report_tracking(
-            a, b, track_modes(a.modes, b.modes, a.rigid, b.rigid, config, common), out, at
-        )
+        tr = track_modes(a.modes, b.modes, a.rigid, b.rigid, config, common)
+        event = (events or {}).get((a_name, b_name))
+        judged = None
+        if event is None:
+            _report_tracking(a, b, tr, out, at)
+            _unexplained(a, b, common, out, config, at)
+        else:
+            _report_event(a, b, tr, event, (rho_v, rho_t), out, config, at)
+            judged = [i for i, _, _ in tr.pairs]
         try:
-            fc = energy_forecast(a, b, config, (rho_v, rho_t))
+            fc = energy_forecast(a, b, config, (rho_v, rho_t), judged)
         except LsqiError as e:
             out.add("MX009-skipped", f"energy forecast not computed: {e}", **at)
             continue
         _report_energy(fc, out, config, at)
+
+
+def leaving_share(ms: ModeSet, leaving: np.ndarray) -> np.ndarray:
+    """Per mode, the share of its squared motion (all rows of ``ms``) on the ``leaving``
+    points: (n_modes,) in [0, 1]."""
+    on = np.isin(ms.dofs[:, 0], leaving)
+    total = np.sum(ms.shapes**2, axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, np.sum(ms.shapes[on] ** 2, axis=0) / total, 0.0)
+
+
+def _report_event(a, b, tr: Tracking, event, rho, out: Collector, config: CheckConfig, at):
+    """MX010, and MX011 when grids leave but all the energy is planned to stay.
+
+    Lost and new modes are what an event does (the structure changed), so they are counted
+    here instead of being reported one by one."""
+    c = config.modelset
+    share = leaving_share(a.modes, event.leaving)
+    departing = [i for i in tr.lost if share[i] >= c["event_leaving_share"]]
+    ia = a.modes.mode_ids
+    grids = []
+    if event.leaving.size:
+        grids.append(f"{event.leaving.size} grids leave")
+    if event.arriving.size:
+        grids.append(f"{event.arriving.size} grids arrive")
+    lost = f"{len(tr.lost)} modes lost"
+    if tr.lost:
+        lost += f" ({len(departing)} of them mostly on the leaving grids)"
+    mass = ""
+    if a.mass is not None and b.mass is not None and a.mass > 0:
+        mass = (
+            f"; mass from the rigid-body modes {a.mass:.4g} -> {b.mass:.4g} "
+            f"(ratio {b.mass / a.mass:.3g})"
+        )
+    retention = (
+        f"retention {rho[0]:g} planned"
+        if rho[0] == rho[1]
+        else f"retention V {rho[0]:g}, T {rho[1]:g} planned"
+    )
+    out.add(
+        "MX010-event",
+        f"{event.label} at {b.name}: {', '.join(grids) or 'no grid leaves'}, {lost}, "
+        f"{len(tr.new)} new modes, {len(tr.pairs)} continue; {retention}{mass}",
+        modes=[ia[i] for i in tr.lost],
+        points=event.leaving,
+        value=rho[0],
+        **at,
+    )
+    if event.leaving.size and rho[0] == 1.0 and rho[1] == 1.0:
+        ratio = (
+            f" (the rigid-body modes give a mass ratio of {b.mass / a.mass:.3g})"
+            if a.mass and b.mass
+            else ""
+        )
+        out.add(
+            "MX011-event-retention",
+            f"{event.leaving.size} grids leave at {b.name} but the planned energy retention "
+            f"is 1: the energy of the departing structure stays in the vehicle; plan "
+            f"energy_retention for {a.name} -> {b.name}{ratio}",
+            value=1.0,
+            threshold=1.0,
+            **at,
+        )
+
+
+def _unexplained(a, b, common, out: Collector, config: CheckConfig, at) -> None:
+    """MX012: the two mode sets span different motions although no topology change happens.
+
+    Modes that only re-mix within the span the two sets share (burnout changing slosh and
+    bending coupling, near-repeated pairs rotating) leave the principal angles between the
+    spans small; a mode crossing the edge of a count window makes one of them large; a model
+    in other output frames or units makes many of them large.
+    """
+    c = config.modelset
+    angles = np.degrees(
+        scipy.linalg.subspace_angles(
+            a.modes.restrict(common).shapes, b.modes.restrict(common).shapes
+        )
+    )
+    large = int(np.sum(angles > c["subspace_angle_deg"]))
+    share = large / max(angles.size, 1)
+    if large >= 2 and share > c["unexplained_share"]:
+        out.add(
+            "MX012-unexplained",
+            f"{large} of the {angles.size} principal angles between the mode sets of {a.name} "
+            f"and {b.name} exceed {c['subspace_angle_deg']:g} deg (largest "
+            f"{angles.max():.3g} deg) with no topology change between them: is one of them in "
+            "other output frames (geometry), other units, or of another structure? (name the "
+            "event in 'segments:' if one happens here)",
+            value=share,
+            threshold=c["unexplained_share"],
+            **at,
+        )
 
 
 def _report_tracking(a: ModelInput, b: ModelInput, tr: Tracking, out: Collector, at) -> None:
@@ -487,8 +498,12 @@ def _report_energy(fc: EnergyForecast, out: Collector, config: CheckConfig, at) 
         "MX006-energy",
         f"over {fc.n_states} unit-energy states: pinv V1/V0 up to {fc.pinv_v:.3g}, T1/T0 "
         f"up to {fc.pinv_t:.3g}; LSQI V1/V0 {fc.lsqi_v[0]:.3g} .. {fc.lsqi_v[1]:.3g}, "
-        f"T1/T0 {fc.lsqi_t[0]:.3g} .. {fc.lsqi_t[1]:.3g}; LSQI residual up to "
-        f"{fc.residual:.3g}",
+        f"T1/T0 {fc.lsqi_t[0]:.3g} .. {fc.lsqi_t[1]:.3g}; "
+        + (
+            f"LSQI residual up to {fc.residual:.3g}"
+            if np.isfinite(fc.residual)
+            else "no state to judge the LSQI residual by (no source mode continues)"
+        ),
         value=fc.pinv_v,
         **at,
     )
