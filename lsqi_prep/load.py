@@ -2,22 +2,27 @@
 
 :func:`read_model_files` opens a model's source, companion eigenvalue source and geometry once
 each and keeps what they hold (:class:`ModelFiles`); :func:`load_models` does that for every
-model of a manifest and prepares each one (:func:`lsqi_prep.prepare.prepare_model`).  build,
-pick and check all load through here, so a file is never read twice by one command.
+model of a manifest and prepares each one (:func:`lsqi_prep.prepare.prepare_model`) with the
+choices the manifest makes for it.  :func:`prepare_in_order` is that preparation over models
+in flight order (``modes: {track: true}`` follows the previous model of the same segment);
+build, pick and check all load through here, so a file is never read twice by one command and
+every command prepares a model the same way.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
 
 from .geometry import Geometry
-from .manifest import GridpointSpec, Manifest, ModelSpec, ModeSelection
-from .prepare import PreparedModel, prepare_model
+from .manifest import Manifest, ModelSpec
+from .modeset import ModeSet
+from .prepare import FitRegion, PreparedModel, prepare_model
 from .readers import pick_subcase, read_eigenvalues, read_file
 from .readers.bdf import read_geometry
+from .segments import starts_segment
 
 #: ``progress(i, n, what)``: called before each step of a long job.
 Progress = Callable[[int, int, str], None]
@@ -49,22 +54,40 @@ class ModelFiles:
     companion: tuple | None
     geometry: Geometry | None
 
-    def modes(self):
-        """The subcase the spec asks for (the only one when it names none)."""
-        return pick_subcase(self.sets, self.spec.subcase, str(self.spec.source))
-
-    def prepare(self, selection: ModeSelection, points=None) -> PreparedModel:
-        """The prepared model (see :func:`lsqi_prep.prepare.prepare_model`).
-
-        ``points`` keeps only those points of the source, as a reader filter would (so files
-        read whole for checking prepare exactly as the build's filtered reads do).
-        """
-        ms = self.modes()
+    def modes(self, points=None) -> ModeSet:
+        """The subcase the spec asks for (the only one when it names none); with ``points``
+        only those points of it, as a reader filter would keep (so files read whole for
+        checking prepare exactly as the build's filtered reads do)."""
+        ms = pick_subcase(self.sets, self.spec.subcase, str(self.spec.source))
         if points is not None:
             ms = ms.restrict(ms.dofs[np.isin(ms.dofs[:, 0], np.asarray(points, np.int64))])
+        return ms
+
+    def point_ids(self, points=None) -> np.ndarray:
+        """The points of :meth:`modes` (without copying its shapes)."""
+        ids = pick_subcase(self.sets, self.spec.subcase, str(self.spec.source)).point_ids
+        return ids if points is None else ids[np.isin(ids, np.asarray(points, np.int64))]
+
+    def prepare(self, man: Manifest, points=None, reference=None) -> PreparedModel:
+        """The prepared model with the manifest's choices for it (see
+        :func:`lsqi_prep.prepare.prepare_model`); ``reference``: the previous model's selected
+        modes, for tracking."""
+        name = self.spec.name
         return prepare_model(
-            self.spec, ms, selection, companion=self.companion, geometry=self.geometry
+            self.spec,
+            self.modes(points),
+            man.modes_for(name),
+            companion=self.companion,
+            geometry=self.geometry,
+            length_scale=man.length_scale,
+            region=fit_region(man, name),
+            reference=reference,
         )
+
+
+def fit_region(man: Manifest, name: str) -> FitRegion:
+    """Where model ``name``'s fit looks: its gridpoint pool and the manifest's components."""
+    return FitRegion(tuple(man.components), man.gridpoints_for(name).pool())
 
 
 def read_model_files(spec: ModelSpec, points=None) -> ModelFiles:
@@ -89,28 +112,63 @@ def read_model_files(spec: ModelSpec, points=None) -> ModelFiles:
     return ModelFiles(spec, contents.format, contents.sets, contents.tables, companion, geometry)
 
 
-def load_model(spec: ModelSpec, selection: ModeSelection, points=None) -> PreparedModel:
-    """Read one model's files and prepare it."""
-    return read_model_files(spec, points).prepare(selection)
+def prepare_in_order(
+    man: Manifest, files: Iterable[ModelFiles], points=None
+) -> Iterator[PreparedModel]:
+    """Prepare ``man``'s models in flight order, one at a time.
+
+    Parameters
+    ----------
+    man : Manifest
+    files : iterable of ModelFiles
+        In the manifest's order (read lazily, so only one model's full files are held).
+    points : sequence of int, optional
+        The points to keep (the manifest's :meth:`~lsqi_prep.manifest.Manifest.reader_filter`).
+
+    Yields
+    ------
+    PreparedModel
+        With ``modes: {track: true}`` each model follows the last model of its segment that
+        has the same mode selection (a model with its own ``modes`` does not interrupt the
+        chain); the first model of a segment (:func:`lsqi_prep.segments.starts_segment`)
+        selects afresh.
+    """
+    last: dict = {}  # mode selection -> the last model of this segment selected by it
+    before = None
+    for i, mf in enumerate(files):
+        sel = man.modes_for(mf.spec.name)
+        here = mf.point_ids(points)
+        if before is None or starts_segment(man, i, before, here):
+            last.clear()
+        pm = mf.prepare(man, points, last.get(sel) if sel.track else None)
+        last[sel] = pm.modes
+        before = here
+        yield pm
+
+
+_POOL = object()
 
 
 def load_models(
-    man: Manifest, gridpoints: GridpointSpec | None = None, progress: Progress | None = None
+    man: Manifest, progress: Progress | None = None, points=_POOL
 ) -> list[PreparedModel]:
     """Every model of ``man`` read and prepared, in flight-time order.
 
     Parameters
     ----------
     man : Manifest
-    gridpoints : GridpointSpec, optional
-        The gridpoints the models are read for (default: the manifest's): only the points
-        they can use are kept (:meth:`~lsqi_prep.manifest.GridpointSpec.reader_filter`).
     progress : callable, optional
+    points : sequence of int or None, optional
+        The points to read (None: every point); default the points the manifest's gridpoints
+        can use (:meth:`~lsqi_prep.manifest.Manifest.reader_filter`).
     """
-    points = (man.gridpoints if gridpoints is None else gridpoints).reader_filter()
-    out = []
-    for i, spec in enumerate(man.models):
-        if progress:
-            progress(i + 1, len(man.models), f"reading {spec.name} ({spec.source.name})")
-        out.append(load_model(spec, man.modes, points))
-    return out
+    if points is _POOL:
+        points = man.reader_filter()
+
+    def files():
+        for i, spec in enumerate(man.models):
+            if progress:
+                progress(i + 1, len(man.models), f"reading {spec.name} ({spec.source.name})")
+            yield read_model_files(spec, points)
+
+    return list(prepare_in_order(man, files(), points))

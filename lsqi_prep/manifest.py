@@ -13,21 +13,31 @@ Layout (format ``lsqi-prep-manifest/1``; paths are relative to the manifest)::
         format: f06               # optional; detected from the extension or content
         eigenvalues: t000.f06     # optional companion eigenvalue source (generalized masses)
         mass_normalized: false    # optional explicit statement (for punch files without one)
+        modes: {count: 8}         # optional: this model's own mode selection
     modes:                        # one of count / ids, optionally band_hz
       count: 16                   # the lowest 16 elastic modes
       ids: [7, 8, 9]              # or explicit mode ids
       band_hz: [0.5, 30.0]        # or a frequency band (with or without count)
       rigid_threshold: 1.0e-3     # rigid-body: f < threshold x first elastic frequency
       keep_rigid: false           # keep rigid-body modes as unconstrained columns
+      observed: 0.1               # leave out elastic modes the fit components do not observe
+      track: true                 # follow the first model's modes along its segment (MAC)
     gridpoints:
       ids: [1, 2, 3]              # explicit ids ...
       ranges: [[101, 153]]        # ... inclusive ranges (never expanded) ...
       file: grids.txt             # ... and/or a file of ids (lsqi_prep.ids)
       method: explicit            # or "auto": chosen from these candidates, with the options
-                                  #   count, cond_below, selection, candidates (documented in
-                                  #   lsqi_prep/gridpoints/plan.py)
+                                  #   count, cond_below, selection, candidates, share
+                                  #   (documented in lsqi_prep/gridpoints/plan.py)
     components: [2, 3]            # per grid point: 1..3 translations, 4..6 rotations
-    length_scale: 1.0             # required when rotations are selected (m per rad)
+    length_scale: 1.0             # required when rotations are selected (m per rad): the
+                                  #   rotational rows are multiplied by it everywhere
+    segments:                     # optional: the model set between events, with their own
+      - name: core                #   modes and gridpoints (see below)
+        from: t112                # its first model; it runs to the next segment
+        event: booster separation # the event that starts it
+        modes: {count: 10}        # optional, replaces the top-level modes
+        gridpoints: {method: auto}  # optional, replaces the top-level gridpoints
     transitions: sequential       # or a list of {from, to, energy_retention}, or a mapping:
     #   sequential: true
     #   energy_retention: 1.0     # default for every transition: a number or
@@ -47,6 +57,38 @@ is an integer or a name of letters, digits, ``_``, ``-`` and ``.``.  Each disper
 manifest with its id put in (:meth:`Manifest.for_dispersion`); the files are checked then.
 
 Unknown or duplicate keys are errors naming the file and line.
+
+Mode selection (``modes``)
+--------------------------
+Rigid-body modes are classified by ``rigid_threshold`` (MATH.md section 5); the ones kept
+(``keep_rigid`` or listed in ``ids``) get ``omega = 0`` exactly (MATH.md section 1).  Elastic
+modes are taken in ascending frequency, within ``band_hz`` and up to ``count``.  With
+``observed: X`` an elastic mode enters only when the fit components observe it: over the
+points the fit may use (the gridpoint list, or the automatic selection's candidate pool), the
+share of its motion in the fit components,
+``||phi at the fit components|| / ||phi at the translations and the fit components||``, must
+be at least X (values below 1e-6 of the mode's largest component, print precision, counted as
+0).  An axial or torsion mode seen through lateral components has a share of about 0.  Kept
+rigid-body modes are judged the same way (the axial translation and the roll of a stick model
+are invisible laterally); a rigid basis that mixes them with the lateral ones can still leave
+the fit rank deficient, and ``ids`` then names the modes.  The modes left out are reported
+(build output, the table's provenance, ``check``).  With
+``track: true`` the first model of each segment selects as above and every later model of the
+segment takes the modes that continue the previous model's selection (one-to-one MAC matching
+on the shared fit DOFs, :mod:`lsqi_prep.tracking`), so a mode crossing the edge of a count
+window or a band between neighbours does not swap one physical mode for another.
+
+A model's own ``modes`` replaces its segment's, and a segment's replaces the top-level one
+(the whole mapping: keys are not merged).
+
+Segments and events
+-------------------
+A segment is a run of models between topology events (a separation, a jettison).  Segments are
+detected where the set of points changes from one model to the next (among the points the
+models are read for), and can be named with ``segments:``; a named segment may hold several
+detected ones (they share its choices).  Automatic gridpoints are chosen per segment by default
+(``gridpoints: {share: segment}``), and ``check`` judges a transition into a new segment as an
+event.  A model before the first named segment belongs to the top-level choices.
 """
 
 from __future__ import annotations
@@ -76,6 +118,7 @@ _MODEL_KEYS = (
     "format",
     "eigenvalues",
     "mass_normalized",
+    "modes",
 )
 _TOP_KEYS = (
     "format",
@@ -85,15 +128,61 @@ _TOP_KEYS = (
     "components",
     "length_scale",
     "transitions",
+    "segments",
     "description",
     "dispersions",
 )
-_MODE_KEYS = ("count", "ids", "band_hz", "rigid_threshold", "keep_rigid")
-_GRID_KEYS = ("ids", "ranges", "file", "method", "count", "cond_below", "selection", "candidates")
+_MODE_KEYS = ("count", "ids", "band_hz", "rigid_threshold", "keep_rigid", "observed", "track")
+_GRID_KEYS = (
+    "ids",
+    "ranges",
+    "file",
+    "method",
+    "count",
+    "cond_below",
+    "selection",
+    "candidates",
+    "share",
+)
+_SEGMENT_KEYS = ("name", "from", "event", "modes", "gridpoints")
+#: How models share automatically chosen gridpoints: one list per segment (default), per
+#: model, or one list for all (the points every model has).
+SHARE = ("segment", "model", "all")
 _SELECTION_KEYS = ("method", "refine", "max_count")
 _DISPERSION_KEYS = ("ids", "range", "file", "nominal", "gridpoints", "sample", "table")
 _DISPERSION_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 _CANDIDATE_KEYS = ("radius", "axis_point", "axis_direction", "box", "load_path", "exclude", "force")
+
+
+@dataclasses.dataclass(frozen=True)
+class ModeSelection:
+    """``modes:``: which modes of a model take part (see the module docstring).
+
+    Attributes
+    ----------
+    count : int or None
+        The lowest ``count`` elastic modes (after ``band_hz`` and ``observed``).
+    ids : tuple of int or None
+        Exactly these modes (rigid or not), in this order.
+    band_hz : (float, float) or None
+        Elastic modes with frequency in ``[low, high]`` Hz.
+    rigid_threshold : float
+        Rigid-body rule: frequency below this times the first elastic frequency.
+    keep_rigid : bool
+        Keep the rigid-body modes (unconstrained columns, omega = 0).
+    observed : float or None
+        Least share of an elastic mode's motion in the fit components (None: no such rule).
+    track : bool
+        Follow the segment's first model's selection by MAC along the segment.
+    """
+
+    count: int | None = None
+    ids: tuple[int, ...] | None = None
+    band_hz: tuple[float, float] | None = None
+    rigid_threshold: float = 1e-3
+    keep_rigid: bool = False
+    observed: float | None = None
+    track: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,19 +197,11 @@ class ModelSpec:
     eigenvalues: Path | None = None
     mass_normalized: bool = False
     line: int | None = None
+    modes: ModeSelection | None = None
 
     def paths(self) -> tuple[Path, ...]:
         """Every input file of the model: source, companion, geometry (those given)."""
         return tuple(p for p in (self.source, self.eigenvalues, self.geometry) if p is not None)
-
-
-@dataclasses.dataclass(frozen=True)
-class ModeSelection:
-    count: int | None = None
-    ids: tuple[int, ...] | None = None
-    band_hz: tuple[float, float] | None = None
-    rigid_threshold: float = 1e-3
-    keep_rigid: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,6 +220,8 @@ class AutoOptions:
         Upper bound on the points tried with ``cond_below``.
     refine : bool or "auto"
         Condition-number exchange pass after the greedy selection.
+    share : str
+        Which models share one list: ``"segment"`` (default), ``"model"`` or ``"all"``.
     radius, axis_point, axis_direction, box
         Geometric candidate filters (basic frame).
     load_path : tuple of int or None
@@ -152,6 +235,7 @@ class AutoOptions:
     cond_below: float | None = None
     max_count: int | None = None
     refine: bool | str = "auto"
+    share: str = "segment"
     radius: float | None = None
     axis_point: tuple = (0.0, 0.0, 0.0)
     axis_direction: tuple = (1.0, 0.0, 0.0)
@@ -171,6 +255,8 @@ class AutoOptions:
             raise SelectionError(
                 f"method: expected one of {SELECTION_METHODS}, found {changes['method']!r}"
             )
+        if changes.get("share") is not None and changes["share"] not in SHARE:
+            raise SelectionError(f"share: expected one of {SHARE}, found {changes['share']!r}")
         return dataclasses.replace(self, **changes)
 
 
@@ -195,14 +281,46 @@ class GridpointSpec:
     auto: AutoOptions = AutoOptions()
     file: Path | None = None
 
-    def reader_filter(self) -> list[int] | None:
-        """The points worth reading (a reader's ``points=``), or None for every point."""
+    def pool(self) -> IdSet | None:
+        """The points a fit may use: the listed points (explicit), the candidate pool with
+        the load-path and forced points (auto), or None for every point."""
         if self.method == "explicit":
-            return self.points.reader_filter()
+            return self.points
         if not self.points and self.auto.load_path is None:
             return None
         extra = IdSet(tuple(self.auto.load_path or ()) + tuple(self.auto.force))
-        return (self.points | extra).reader_filter()
+        return self.points | extra
+
+    def reader_filter(self) -> list[int] | None:
+        """The points worth reading (a reader's ``points=``), or None for every point."""
+        pool = self.pool()
+        return None if pool is None else pool.reader_filter()
+
+
+@dataclasses.dataclass(frozen=True)
+class SegmentSpec:
+    """A named segment (``segments:``): models from ``first`` to the next segment's first.
+
+    Attributes
+    ----------
+    name : str
+    first : str
+        Its first model.
+    event : str
+        The event that starts it ("" for a segment that starts with the first model).
+    modes : ModeSelection or None
+        Replaces the top-level ``modes`` for its models (None: the top-level one).
+    gridpoints : GridpointSpec or None
+        Replaces the top-level ``gridpoints`` (None: the top-level one).
+    line : int or None
+    """
+
+    name: str
+    first: str
+    event: str = ""
+    modes: ModeSelection | None = None
+    gridpoints: GridpointSpec | None = None
+    line: int | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -271,15 +389,16 @@ class Manifest:
     #: The absolute folder its paths are relative to (where it was loaded, so a worker
     #: process elsewhere expands it to the same files).
     folder: Path | None = None
+    segments: tuple[SegmentSpec, ...] = ()
 
     def model(self, name: str) -> ModelSpec:
         return next(m for m in self.models if m.name == name)
 
     def inputs(self) -> tuple[Path, ...]:
-        """Every file the manifest reads: itself, the models' files, the gridpoint id file."""
+        """Every file the manifest reads: itself, the models' files, the gridpoint id files
+        (top-level and the segments')."""
         files = [self.path] + [p for m in self.models for p in m.paths()]
-        if self.gridpoints.file is not None:
-            files.append(self.gridpoints.file)
+        files += [g.file for g in self.gridpoint_specs() if g.file is not None]
         return tuple(dict.fromkeys(files))
 
     def for_dispersion(self, dispersion) -> Manifest:
@@ -300,6 +419,65 @@ class Manifest:
             )
         return _parse(self.path, self.text, dispersion, self.folder)
 
+    def named_segment(self, name: str) -> SegmentSpec | None:
+        """The named segment model ``name`` belongs to (None before the first one)."""
+        order = [m.name for m in self.models]
+        pos = order.index(name)
+        found = None
+        for seg in self.segments:
+            if order.index(seg.first) <= pos:
+                found = seg
+        return found
+
+    def modes_for(self, name: str) -> ModeSelection:
+        """Model ``name``'s mode selection: its own, else its segment's, else the top-level."""
+        own = self.model(name).modes
+        if own is not None:
+            return own
+        seg = self.named_segment(name)
+        return seg.modes if seg is not None and seg.modes is not None else self.modes
+
+    def gridpoints_for(self, name: str) -> GridpointSpec:
+        """Model ``name``'s gridpoints: its segment's, else the top-level ``gridpoints``."""
+        seg = self.named_segment(name)
+        return seg.gridpoints if seg is not None and seg.gridpoints is not None else self.gridpoints
+
+    def mode_selections(self) -> tuple[ModeSelection, ...]:
+        """Every mode selection the models use (top-level, segments', models')."""
+        out = [self.modes]
+        out += [s.modes for s in self.segments if s.modes is not None]
+        out += [m.modes for m in self.models if m.modes is not None]
+        return tuple(out)
+
+    def selection_reads_pool(self) -> bool:
+        """Whether a mode selection looks at the whole gridpoint pool (``observed`` or
+        ``track``), so the models must be read for all of it."""
+        return any(m.observed is not None or m.track for m in self.mode_selections())
+
+    def with_gridpoints(self, change) -> Manifest:
+        """A copy whose gridpoint specifications (top-level and the segments') are
+        ``change(spec)`` (how ``pick``'s command-line options apply to every one)."""
+        segments = tuple(
+            dataclasses.replace(s, gridpoints=change(s.gridpoints))
+            if s.gridpoints is not None
+            else s
+            for s in self.segments
+        )
+        return dataclasses.replace(self, gridpoints=change(self.gridpoints), segments=segments)
+
+    def gridpoint_specs(self) -> tuple[GridpointSpec, ...]:
+        """Every gridpoint specification the models use (top-level first)."""
+        specs = [self.gridpoints]
+        specs += [s.gridpoints for s in self.segments if s.gridpoints is not None]
+        return tuple(specs)
+
+    def reader_filter(self) -> list[int] | None:
+        """The points worth reading for any model (a reader's ``points=``), None for all."""
+        filters = [g.reader_filter() for g in self.gridpoint_specs()]
+        if any(f is None for f in filters):
+            return None
+        return list(dict.fromkeys(p for f in filters for p in f))
+
     def build_parameters(self) -> dict:
         """Every parameter the build used, resolved (for the table's provenance)."""
         return {
@@ -311,6 +489,7 @@ class Manifest:
                     "source": str(m.source),
                     "geometry": None if m.geometry is None else str(m.geometry),
                     "eigenvalues": None if m.eigenvalues is None else str(m.eigenvalues),
+                    "modes": None if m.modes is None else dataclasses.asdict(m.modes),
                 }
                 for m in self.models
             ],
@@ -320,6 +499,18 @@ class Manifest:
             "length_scale": self.length_scale,
             "transitions": [dataclasses.asdict(t) for t in self.transitions],
             **({} if self.dispersion is None else {"dispersion": self.dispersion}),
+            "segments": [
+                {
+                    "name": s.name,
+                    "from": s.first,
+                    "event": s.event,
+                    "modes": None if s.modes is None else dataclasses.asdict(s.modes),
+                    "gridpoints": None
+                    if s.gridpoints is None
+                    else _gridpoint_parameters(s.gridpoints),
+                }
+                for s in self.segments
+            ],
         }
 
 
@@ -431,8 +622,8 @@ def _parse(path: Path, text: str, dispersion=None, folder: Path | None = None) -
         ctx.check_files = dispersion is not None
 
     models = _models(data["models"], ctx, base)
-    modes = _modes(data.get("modes"), ctx)
-    grids = _gridpoints(data["gridpoints"], ctx, base)
+    modes = _modes(data.get("modes"), ctx, ("modes",))
+    grids = _gridpoints(data["gridpoints"], ctx, base, ("gridpoints",))
     comps = data.get("components", [2, 3])
     comps = tuple(ctx.int_list(comps, ("components",)))
     if not comps or any(c < 1 or c > 6 for c in comps) or len(set(comps)) != len(comps):
@@ -447,6 +638,7 @@ def _parse(path: Path, text: str, dispersion=None, folder: Path | None = None) -
             "give 'length_scale' (length per radian) to scale them",
         )
     trans = _transitions(data.get("transitions", "sequential"), ctx, models)
+    segments = _segments(data.get("segments"), ctx, base, models)
     return Manifest(
         path,
         text,
@@ -460,6 +652,7 @@ def _parse(path: Path, text: str, dispersion=None, folder: Path | None = None) -
         dispersions,
         dispersion,
         base,
+        segments,
     )
 
 
@@ -601,6 +794,7 @@ def _models(value, ctx, base) -> tuple[ModelSpec, ...]:
             ),
             mass_normalized=ctx.flag(item.get("mass_normalized", False), (*p, "mass_normalized")),
             line=line_of(ctx.lines, p),
+            modes=_modes(item["modes"], ctx, (*p, "modes")) if "modes" in item else None,
         )
         for key in ("source", "geometry", "eigenvalues"):
             f = getattr(spec, key)
@@ -618,8 +812,7 @@ def _models(value, ctx, base) -> tuple[ModelSpec, ...]:
     return tuple(out[j] for j in order)
 
 
-def _modes(value, ctx) -> ModeSelection:
-    p = ("modes",)
+def _modes(value, ctx, p) -> ModeSelection:
     value = require_mapping(value, p, ctx.lines, name=ctx.name)
     check_keys(value, _MODE_KEYS, p, ctx.lines, name=ctx.name)
     if "ids" in value and ("count" in value or "band_hz" in value):
@@ -645,11 +838,64 @@ def _modes(value, ctx) -> ModeSelection:
         ctx.number(value.get("rigid_threshold", 1e-3), (*p, "rigid_threshold"), positive=True)
     )
     keep = ctx.flag(value.get("keep_rigid", False), (*p, "keep_rigid"))
-    return ModeSelection(count, ids, band, thr, keep)
+    observed = value.get("observed")
+    if observed is not None:
+        observed = float(ctx.number(observed, (*p, "observed"), positive=True))
+        if observed >= 1:
+            ctx.fail((*p, "observed"), f"expected a share in (0, 1), found {observed!r}")
+    track = ctx.flag(value.get("track", False), (*p, "track"))
+    if track and ids is not None:
+        ctx.fail((*p, "track"), "'ids' names the modes of every model: give 'count' or 'band_hz'")
+    return ModeSelection(count, ids, band, thr, keep, observed, track)
 
 
-def _gridpoints(value, ctx, base) -> GridpointSpec:
-    p = ("gridpoints",)
+def _segments(value, ctx, base, models) -> tuple[SegmentSpec, ...]:
+    if value is None:
+        return ()
+    p = ("segments",)
+    if not isinstance(value, list) or not value:
+        ctx.fail(p, f"expected a non-empty list of segments, found {value!r}")
+    order = [m.name for m in models]
+    out: list[SegmentSpec] = []
+    for i, item in enumerate(value):
+        sp = (*p, i)
+        item = require_mapping(item, sp, ctx.lines, name=ctx.name)
+        check_keys(item, _SEGMENT_KEYS, sp, ctx.lines, name=ctx.name, required=("name", "from"))
+        name = ctx.string(item["name"], (*sp, "name"))
+        if any(s.name == name for s in out):
+            ctx.fail((*sp, "name"), f"segment name {name!r} given twice")
+        first = item["from"]
+        if first not in order:
+            ctx.fail((*sp, "from"), f"expected a model name from {order}, found {first!r}")
+        if out and order.index(first) <= order.index(out[-1].first):
+            ctx.fail(
+                (*sp, "from"),
+                f"segments must follow flight order: {first!r} does not come after "
+                f"{out[-1].first!r} (segment {out[-1].name!r})",
+            )
+        event = item.get("event")
+        if event is not None:
+            event = ctx.string(event, (*sp, "event"))
+            if first == order[0]:
+                ctx.fail((*sp, "event"), f"no event can start the first model {first!r}")
+        else:
+            event = "" if first == order[0] else "event"
+        out.append(
+            SegmentSpec(
+                name=name,
+                first=first,
+                event=event,
+                modes=_modes(item["modes"], ctx, (*sp, "modes")) if "modes" in item else None,
+                gridpoints=_gridpoints(item["gridpoints"], ctx, base, (*sp, "gridpoints"))
+                if "gridpoints" in item
+                else None,
+                line=line_of(ctx.lines, sp),
+            )
+        )
+    return tuple(out)
+
+
+def _gridpoints(value, ctx, base, p) -> GridpointSpec:
     if isinstance(value, list):  # shorthand: a plain list of ids
         return GridpointSpec("explicit", IdSet(tuple(dict.fromkeys(ctx.point_ids(value, p)))))
     value = ctx.mapping(value, p, _GRID_KEYS)
@@ -682,11 +928,10 @@ def _gridpoints(value, ctx, base) -> GridpointSpec:
         if not points:
             ctx.fail(p, "expected gridpoint ids (ids, ranges or file), found none")
         return GridpointSpec("explicit", points, file=id_file)
-    return GridpointSpec("auto", points, _auto_options(value, ctx), id_file)
+    return GridpointSpec("auto", points, _auto_options(value, ctx, p), id_file)
 
 
-def _auto_options(value, ctx) -> AutoOptions:
-    g = ("gridpoints",)
+def _auto_options(value, ctx, g) -> AutoOptions:
     out: dict = {}
     if value.get("count") is not None and value.get("cond_below") is not None:
         ctx.fail((*g, "cond_below"), "give count or cond_below, not both")
@@ -713,6 +958,10 @@ def _auto_options(value, ctx) -> AutoOptions:
         out["max_count"] = int(
             ctx.number(sel["max_count"], (*sp, "max_count"), integer=True, minimum=1)
         )
+    if value.get("share") is not None:
+        if value["share"] not in SHARE:
+            ctx.fail((*g, "share"), f"expected one of {list(SHARE)}, found {value['share']!r}")
+        out["share"] = value["share"]
     if value.get("candidates") is None:
         return AutoOptions(**out)
     cp = (*g, "candidates")

@@ -3,7 +3,10 @@
 :func:`prepare_model` takes the mode set as read (one subcase), the companion eigenvalue tables
 and the geometry that go with it, and the manifest's model and mode-selection specs, and returns
 a :class:`PreparedModel`: generalized masses attached, mass-normalized (MATH.md section 1),
-eigenvector components rotated into the basic frame, modes selected.  Inputs and output are
+eigenvector components rotated into the basic frame, rotational rows multiplied by the
+manifest's ``length_scale`` (so every later step, the fit, its conditioning, the stored
+shapes and factors, the runtime and ``check``, works in the same units), modes selected and
+the kept rigid-body modes given ``omega = 0``.  Inputs and output are
 plain frozen records of arrays, so a worker process can run it unchanged (they pickle).
 
 The gridpoint DOFs of a prepared model (:func:`model_dofs`) and its point positions
@@ -20,8 +23,10 @@ import numpy as np
 
 from .errors import NumericalError, SelectionError, listed
 from .geometry import Geometry, to_basic
+from .ids import IdSet
 from .manifest import ModelSpec, ModeSelection
 from .modeset import ModeSet
+from .tracking import common_dofs, follow_modes
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -37,7 +42,9 @@ class PreparedModel:
     info : dict
         What was done on the way (JSON-ready, for the table's provenance):
         ``normalization_as_read``, ``gm_as_read`` (mode id -> generalized mass as the source
-        gave it, or None), ``rigid_modes`` (ids the rigid-body rule classified as rigid).
+        gave it, or None), ``rigid_body_mass`` (:func:`rigid_body_mass`, or None),
+        ``length_scale`` (when rotations were scaled) and the notes of
+        :func:`select_modes` (``rigid_modes``, ``modes_left_out``, ``tracked``).
     """
 
     spec: ModelSpec
@@ -75,11 +82,133 @@ def rigid_mask(frequencies_hz: np.ndarray, ratio: float = 1e-3, max_rigid: int =
     return mask
 
 
-def select_modes(ms: ModeSet, sel: ModeSelection) -> tuple[ModeSet, dict]:
-    """Apply a manifest's mode selection; returns the new set and what was done."""
+@dataclasses.dataclass(frozen=True)
+class FitRegion:
+    """Where a model's fit looks: the points it may use and the components.
+
+    Attributes
+    ----------
+    components : tuple of int
+        The manifest's ``components``.
+    pool : IdSet or None
+        The points the fit may use (:meth:`~lsqi_prep.manifest.GridpointSpec.pool`); None for
+        every point of the model.
+    """
+
+    components: tuple
+    pool: IdSet | None = None
+
+    def rows(self, ms: ModeSet, *, translations: bool = False) -> np.ndarray:
+        """(n_dof,) bool: rows of ``ms`` at pool points in the fit components (and, with
+        ``translations``, in components 1..3 too)."""
+        comps = set(self.components) | ({1, 2, 3} if translations else set())
+        on = np.isin(ms.dofs[:, 1], sorted(comps))
+        if self.pool is not None:
+            on &= self.pool.mask(ms.dofs[:, 0])
+        return on
+
+
+def rigid_body_mass(ms: ModeSet, rigid: np.ndarray) -> float | None:
+    """The total mass the rigid-body modes imply, or None when they do not span translations.
+
+    Mass-normalized rigid-body modes ``Phi_R`` span the rigid translations: a unit translation
+    ``u`` along a basic axis is ``Phi_R q`` with ``u^T M u = q^T q`` the total mass.  ``q`` is
+    the least-squares fit of ``u`` on the grid rows of ``ms`` (translations and rotations, so
+    a collinear stick model is not ambiguous about the roll mode); when the fit leaves more
+    than 1e-3 of ``u``, or the three axes disagree by more than 1 %, there is no answer.
+
+    Parameters
+    ----------
+    ms : ModeSet
+        Mass-normalized, basic frame, rotations not scaled.
+    rigid : (n_modes,) bool
+    """
+    if rigid.sum() < 3:
+        return None
+    on = np.isin(ms.dofs[:, 0], ms.point_ids[ms.point_types == "G"]) & (ms.dofs[:, 1] > 0)
+    phi = ms.shapes[on][:, rigid]
+    comps = ms.dofs[on, 1]
+    masses = []
+    for axis in (1, 2, 3):
+        u = (comps == axis).astype(float)
+        if not u.any():
+            return None
+        q, *_ = np.linalg.lstsq(phi, u, rcond=None)
+        if np.linalg.norm(phi @ q - u) > 1e-3 * np.linalg.norm(u):
+            return None
+        masses.append(float(q @ q))
+    if max(masses) > 1.01 * min(masses):
+        return None
+    return float(np.mean(masses))
+
+
+#: Values below this fraction of a mode's largest component are print noise (7 digits) for
+#: the ``observed`` rule.
+OBSERVED_NOISE = 1e-6
+
+
+def observed_share(ms: ModeSet, region: FitRegion, length_scale: float | None = None):
+    """How much each mode moves in the fit components, over its motion: (n_modes,) in [0, 1].
+
+    ``||phi at the fit components|| / ||phi at the translations and the fit components||`` over
+    the pool points, rotational rows multiplied by ``length_scale``, values below
+    :data:`OBSERVED_NOISE` of the mode's largest component (as given, before any scaling)
+    counted as 0; 0 for a mode that does not move there at all.
+
+    Parameters
+    ----------
+    ms : ModeSet
+        In the basic frame, rotations not yet scaled.
+    region : FitRegion
+    length_scale : float, optional
+    """
+    shapes = np.abs(ms.shapes)
+    peak = shapes.max(axis=0) if ms.n_dof else np.zeros(ms.n_modes)
+    x = np.where(shapes >= OBSERVED_NOISE * peak, ms.shapes, 0.0)
+    if length_scale is not None:
+        x = np.where((ms.dofs[:, 1] >= 4)[:, None], x * float(length_scale), x)
+    num = np.linalg.norm(x[region.rows(ms)], axis=0)
+    den = np.linalg.norm(x[region.rows(ms, translations=True)], axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, num / den, 0.0)
+
+
+def select_modes(
+    ms: ModeSet,
+    sel: ModeSelection,
+    *,
+    share: np.ndarray | None = None,
+    reference: ModeSet | None = None,
+    track_dofs: np.ndarray | None = None,
+) -> tuple[ModeSet, dict]:
+    """Apply a manifest's mode selection; returns the new set and what was done.
+
+    Parameters
+    ----------
+    ms : ModeSet
+        Every mode of the model.
+    sel : ModeSelection
+    share : (n_modes,) float64, optional
+        :func:`observed_share` of each mode (required with ``sel.observed``).
+    reference : ModeSet, optional
+        With ``sel.track``: the previous model's selection (same segment), whose elastic
+        modes this model's selection continues; None for a segment's first model.
+    track_dofs : (m, 2) int, optional
+        Where to compare shapes for tracking (both sets have them).
+
+    Returns
+    -------
+    ModeSet
+        The selected modes, ``rigid`` set (kept rigid-body modes have ``omega = 0``).
+    dict
+        ``rigid_modes`` (ids classified rigid), and with ``observed`` ``modes_left_out``
+        (unobserved kept rigid-body modes and elastic modes below the highest selected
+        frequency: ``mode``, ``frequency_hz``, ``share``) and ``observed_threshold``; with
+        tracking ``tracked`` (``mode``, ``follows``, ``mac``).
+    """
     rigid = rigid_mask(ms.frequencies_hz, sel.rigid_threshold)
-    keep = ~rigid if not sel.keep_rigid else np.ones(ms.n_modes, dtype=bool)
-    info = {"rigid_modes": ms.mode_ids[rigid].tolist()}
+    ms = ms.classify_rigid(rigid)
+    info: dict = {"rigid_modes": ms.mode_ids[rigid].tolist()}
     if sel.ids is not None:
         want = np.asarray(sel.ids, dtype=np.int64)
         missing = np.setdiff1d(want, ms.mode_ids)
@@ -90,23 +219,70 @@ def select_modes(ms: ModeSet, sel: ModeSelection) -> tuple[ModeSet, dict]:
             )
         idx = np.array([int(np.nonzero(ms.mode_ids == m)[0][0]) for m in want])
         return ms.select_modes(idx), info
-    idx = np.nonzero(keep)[0]
-    idx = idx[np.argsort(ms.frequencies_hz[idx], kind="stable")]
-    if sel.band_hz is not None:
-        lo, hi = sel.band_hz
-        f = ms.frequencies_hz[idx]
-        idx = idx[(f >= lo) & (f <= hi)]
-    if sel.count is not None:
-        if idx.size < sel.count:
-            raise SelectionError(
-                f"{ms.describe()}: modes.count asks for {sel.count} modes, only {idx.size} "
-                f"{'elastic ' if not sel.keep_rigid else ''}modes are available"
-                + (f" in the band {list(sel.band_hz)} Hz" if sel.band_hz else "")
-            )
-        idx = idx[: sel.count]
+    f = ms.frequencies_hz
+    elastic = np.flatnonzero(~rigid)
+    elastic = elastic[np.argsort(f[elastic], kind="stable")]
+    seen = np.ones(ms.n_modes, dtype=bool)
+    if sel.observed is not None:
+        if share is None:
+            raise SelectionError("modes.observed: the share of each mode is needed")
+        seen = share >= sel.observed
+        info["observed_threshold"] = sel.observed
+    candidates = elastic[seen[elastic]]
+    if sel.track and reference is not None:
+        idx = _tracked(ms, candidates, reference, track_dofs, info)
+    else:
+        idx = candidates
+        if sel.band_hz is not None:
+            lo, hi = sel.band_hz
+            idx = idx[(f[idx] >= lo) & (f[idx] <= hi)]
+        if sel.count is not None:
+            if idx.size < sel.count:
+                raise SelectionError(
+                    f"{ms.describe()}: modes.count asks for {sel.count} modes, only {idx.size} "
+                    "elastic modes are available"
+                    + (f" in the band {list(sel.band_hz)} Hz" if sel.band_hz else "")
+                    + (
+                        f" that the fit components observe (share >= {sel.observed:g})"
+                        if sel.observed is not None
+                        else ""
+                    )
+                )
+            idx = idx[: sel.count]
+    rig = np.flatnonzero(rigid) if sel.keep_rigid else np.zeros(0, dtype=np.int64)
+    if sel.observed is not None:
+        top = f[idx].max() if idx.size else -np.inf
+        out = np.concatenate([rig[~seen[rig]], elastic[~seen[elastic] & (f[elastic] <= top)]])
+        info["modes_left_out"] = [
+            {"mode": int(ms.mode_ids[j]), "frequency_hz": float(f[j]), "share": float(share[j])}
+            for j in out
+        ]
+        rig = rig[seen[rig]]
+    idx = np.concatenate([rig, idx])
     if idx.size == 0:
         raise SelectionError(f"{ms.describe()}: the mode selection keeps no modes")
     return ms.select_modes(idx), info
+
+
+def _tracked(ms, candidates, reference, dofs, info) -> np.ndarray:
+    """Positions in ``ms`` of the candidates that continue ``reference``'s elastic modes."""
+    ref = reference
+    if ref.rigid is not None:
+        ref = ref.select_modes(np.flatnonzero(~ref.rigid))
+    if candidates.size < ref.n_modes:
+        raise SelectionError(
+            f"{ms.describe()}: modes.track follows {ref.n_modes} elastic modes of the previous "
+            f"model, but only {candidates.size} elastic modes are available here"
+        )
+    if dofs is None or len(dofs) == 0:
+        dofs = common_dofs(ref, ms)
+    index, mac = follow_modes(ref, ms.select_modes(candidates), dofs)
+    chosen = candidates[index]
+    info["tracked"] = [
+        {"mode": int(ms.mode_ids[j]), "follows": int(m), "mac": float(v)}
+        for j, m, v in zip(chosen, ref.mode_ids, mac, strict=True)
+    ]
+    return chosen[np.argsort(ms.frequencies_hz[chosen], kind="stable")]
 
 
 # --------------------------------------------------------------------------- companion masses
@@ -198,8 +374,12 @@ def prepare_model(
     *,
     companion: Sequence | None = None,
     geometry: Geometry | None = None,
+    length_scale: float | None = None,
+    region: FitRegion | None = None,
+    reference: ModeSet | None = None,
 ) -> PreparedModel:
-    """Attach generalized masses, mass-normalize, rotate to basic and select the modes.
+    """Attach generalized masses, mass-normalize, rotate to basic, scale the rotations and
+    select the modes.
 
     Parameters
     ----------
@@ -208,11 +388,20 @@ def prepare_model(
     modes : ModeSet
         The model's subcase as read from ``spec.source``.
     selection : ModeSelection
-        The manifest's ``modes``.
+        The model's ``modes`` (:meth:`~lsqi_prep.manifest.Manifest.modes_for`).
     companion : sequence of EigenTable, optional
         Read from ``spec.eigenvalues`` (required when given in the spec).
     geometry : Geometry, optional
         Read from ``spec.geometry``: output frames are rotated to the basic frame.
+    length_scale : float, optional
+        The manifest's ``length_scale``: rotational rows (components 4..6) are multiplied by
+        it (fit units, used everywhere after this step).
+    region : FitRegion, optional
+        Where the fit looks (needed by ``selection.observed`` and tracking; default: every
+        point, components (2, 3)).
+    reference : ModeSet, optional
+        With ``selection.track``: the previous model's selected modes, when it is in the same
+        segment.
 
     Returns
     -------
@@ -247,7 +436,21 @@ def prepare_model(
     ms = ms.mass_normalized()
     if geometry is not None:
         ms = to_basic(ms, geometry)
-    ms, notes = select_modes(ms, selection)
+    region = FitRegion((2, 3)) if region is None else region
+    info["rigid_body_mass"] = rigid_body_mass(
+        ms, rigid_mask(ms.frequencies_hz, selection.rigid_threshold)
+    )
+    share = None
+    if selection.observed is not None:
+        share = observed_share(ms, region, length_scale)
+    if length_scale is not None:
+        ms = ms.scale_rotations(length_scale)
+        info["length_scale"] = float(length_scale)
+    dofs = None
+    if selection.track and reference is not None:
+        common = common_dofs(reference, ms)
+        dofs = common[region.rows(ms.restrict(common))]
+    ms, notes = select_modes(ms, selection, share=share, reference=reference, track_dofs=dofs)
     return PreparedModel(spec, ms, geometry, {**info, **notes})
 
 
