@@ -1,10 +1,11 @@
 """The build: manifest in, lookup table out.
 
 The steps, each owned by its module: read each model's files once and prepare the model
-(:mod:`.load`, :mod:`.prepare`), choose the gridpoints over all of them (:mod:`.gridpoints`),
-restrict each model to its gridpoint DOFs and compute and check its factors (:mod:`.factors`),
-check that every planned transition can be formed, and write the table atomically
-(:mod:`.table`).
+(:mod:`.load`, :mod:`.prepare`), find the segments between topology events (:mod:`.segments`),
+choose the gridpoints of each group of models that share them (:mod:`.gridpoints`), restrict
+each model to its gridpoint DOFs and compute and check its factors (:mod:`.factors`), with the
+rows its planned transitions read beyond them (the targets' fit DOFs), and write the table
+atomically (:mod:`.table`).
 """
 
 from __future__ import annotations
@@ -17,12 +18,12 @@ import time as _time
 from . import __version__
 from .errors import LsqiError, SelectionError
 from .factors import FactoredModel, factor_model
-from .gridpoints.plan import choose_gridpoints
-from .ids import IdSet
+from .gridpoints.plan import plan_fit
 from .load import Progress, load_models
-from .manifest import GridpointSpec, Manifest
-from .prepare import PreparedModel, model_dofs
+from .manifest import Manifest
+from .prepare import PreparedModel
 from .runtime import rows_of
+from .segments import Segment, plan_segments
 from .table import TableContent, TableTransition, write_table
 
 
@@ -34,12 +35,15 @@ class BuildSummary:
     ----------
     output : str
     models : list of dict
-        Per model: ``name, time, modes, dofs, cond_A, f_first, f_last``.
+        Per model: ``name, time, segment, modes, dofs, transfer_dofs, cond_A, f_first, f_last,
+        left_out`` (the modes the ``observed`` rule left out: ``mode, frequency_hz, share``).
     transitions : list of (from, to, rho_V, rho_T)
     seconds : float
     warnings : list of str
     read_seconds : float
         Of ``seconds``, the time spent reading and preparing the models.
+    segments : list of dict
+        ``name, models, event`` (the event that starts it, as text, or None).
     """
 
     output: str
@@ -48,6 +52,7 @@ class BuildSummary:
     seconds: float
     warnings: list
     read_seconds: float = 0.0
+    segments: list = dataclasses.field(default_factory=list)
 
 
 def source_date_utc(environ=os.environ) -> str | None:
@@ -68,32 +73,45 @@ def factor_models(
     man: Manifest,
     prepared: list[PreparedModel],
     progress: Progress | None = None,
-    gridpoints: tuple[list[int], dict] | None = None,
+    gridpoints: tuple[dict, dict] | None = None,
+    segments: tuple[Segment, ...] | None = None,
 ) -> list[FactoredModel]:
     """Choose the gridpoints and factor every prepared model at its DOFs.
 
-    ``gridpoints``, when given, is a choice made already ``(point_ids, notes)`` (e.g. jointly
-    over the dispersions of a set, :mod:`lsqi_prep.dispersions`) instead of the manifest's.
+    Parameters
+    ----------
+    man : Manifest
+    prepared : list of PreparedModel
+        In the manifest's order.
+    progress : callable, optional
+    gridpoints : (dict, dict), optional
+        Gridpoints chosen already for some models, ``(points, notes)`` by model name (e.g.
+        jointly over the dispersions of a set, :mod:`lsqi_prep.dispersions`); the other
+        models' are chosen as the manifest says.
+    segments : tuple of Segment, optional
+        Default: :func:`lsqi_prep.segments.plan_segments` of the prepared models.
 
     Raises
     ------
     SelectionError
-        A model with none of the gridpoints, or a planned transition whose target DOFs are not
-        all in its source.
+        A model with none of its gridpoints, or a planned transition whose target's fit DOFs
+        are not all in its source.
     NumericalError
         Rank-deficient shapes at the gridpoints.
     """
-    chosen, notes = choose_gridpoints(man, prepared) if gridpoints is None else gridpoints
+    if segments is None:
+        segments = plan_segments(man, [pm.modes.point_ids for pm in prepared])
+    plan = plan_fit(man, prepared, segments, given=gridpoints)
     out = []
     for i, pm in enumerate(prepared):
+        name = pm.spec.name
         if progress:
-            progress(i + 1, len(prepared), f"factoring {pm.spec.name}")
-        dofs = model_dofs(pm.modes, chosen, man.components)
-        if dofs.shape[0] == 0:
+            progress(i + 1, len(prepared), f"factoring {name}")
+        if plan.dofs[name].shape[0] == 0:
             raise SelectionError(
-                f"model {pm.spec.name!r} ({pm.spec.source}) has none of the selected gridpoints"
+                f"model {name!r} ({pm.spec.source}) has none of the selected gridpoints"
             )
-        out.append(factor_model(pm, dofs, notes))
+        out.append(factor_model(pm, plan.dofs[name], plan.notes[name], plan.transfer[name]))
     _check_transitions(man, out)
     return out
 
@@ -108,12 +126,22 @@ def _check_transitions(man: Manifest, models: list[FactoredModel]) -> None:
             raise SelectionError(f"transition {t.from_} -> {t.to}: {e}") from None
 
 
+def _reading(man: Manifest, gridpoints) -> list[int] | None:
+    """The points to read: the manifest's, or only the given gridpoints when they are all a
+    build needs (the ``observed`` and ``track`` rules look at the whole pool)."""
+    if gridpoints is None or set(gridpoints[0]) != {m.name for m in man.models}:
+        return man.reader_filter()
+    if man.selection_reads_pool():
+        return man.reader_filter()
+    return list(dict.fromkeys(p for ids in gridpoints[0].values() for p in ids))
+
+
 def build_table(
     man: Manifest,
     output,
     progress: Progress | None = None,
     *,
-    gridpoints: tuple[list[int], dict] | None = None,
+    gridpoints: tuple[dict, dict] | None = None,
     created_utc: str | None = None,
 ) -> BuildSummary:
     """Build and atomically write the table for ``man``; returns a summary.
@@ -123,9 +151,10 @@ def build_table(
     man : Manifest
     output : path
     progress : callable, optional
-    gridpoints : (list of int, dict), optional
-        Gridpoints chosen already, with their notes (see :func:`factor_models`); the models
-        are then read for those points only.
+    gridpoints : (dict, dict), optional
+        Gridpoints chosen already, with their notes, by model name (see
+        :func:`factor_models`); when they cover every model and the mode selection needs no
+        more points (no ``observed`` or ``track``), the models are read for those points only.
     created_utc : str, optional
         The table's time (default: from ``SOURCE_DATE_EPOCH``, else the current time).
     """
@@ -138,12 +167,10 @@ def build_table(
             return None
         return lambda i, _, what: progress(offset + i, 2 * n, what)
 
-    reading = None
-    if gridpoints is not None:
-        reading = GridpointSpec("explicit", IdSet(tuple(dict.fromkeys(gridpoints[0]))))
-    prepared = load_models(man, reading, progress=step(0))
+    prepared = load_models(man, progress=step(0), points=_reading(man, gridpoints))
     read_seconds = _time.perf_counter() - t0
-    models = factor_models(man, prepared, step(n), gridpoints)
+    segments = plan_segments(man, [pm.modes.point_ids for pm in prepared])
+    models = factor_models(man, prepared, step(n), gridpoints, segments)
     content = TableContent(
         models=[m.record for m in models],
         transitions=[
@@ -154,6 +181,7 @@ def build_table(
         manifest_text=man.text,
         tool_version=__version__,
         created_utc=created_utc,
+        length_scale=1.0 if man.length_scale is None else float(man.length_scale),
     )
     found: list = []
     write_table(output, content, warnings=found)
@@ -163,12 +191,15 @@ def build_table(
         {
             "name": m.record.name,
             "time": m.record.time,
+            "segment": m.record.provenance["build_info"].get("segment", ""),
             "modes": int(m.record.shapes.shape[1]),
             "dofs": int(m.record.shapes.shape[0]),
+            "transfer_dofs": 0 if m.record.transfer_dofs is None else len(m.record.transfer_dofs),
             "cond_A": float(m.displacement.checks.cond_a),
             "f_first": float(m.record.frequencies_hz[0]),
             "f_last": float(m.record.frequencies_hz[-1]),
             "source_sha256": m.record.provenance["source_sha256"],
+            "left_out": list(m.record.provenance["build_info"].get("modes_left_out", [])),
         }
         for m in models
     ]
@@ -179,4 +210,12 @@ def build_table(
         _time.perf_counter() - t0,
         warnings,
         read_seconds,
+        [
+            {
+                "name": seg.name,
+                "models": list(seg.models),
+                "event": None if seg.event is None else seg.event.describe(),
+            }
+            for seg in segments
+        ],
     )

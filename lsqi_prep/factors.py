@@ -46,7 +46,12 @@ def factors_dict(f: GsvdFactors) -> dict:
     return {"U": f.U, "c": f.c, "s": f.s, "X": f.X, "V": f.V, "w": f.w}
 
 
-def factor_model(pm: PreparedModel, dofs: np.ndarray, notes: dict | None = None) -> FactoredModel:
+def factor_model(
+    pm: PreparedModel,
+    dofs: np.ndarray,
+    notes: dict | None = None,
+    transfer_dofs: np.ndarray | None = None,
+) -> FactoredModel:
     """Restrict a prepared model to ``dofs`` and compute and check both GSVD factor sets.
 
     Parameters
@@ -56,6 +61,8 @@ def factor_model(pm: PreparedModel, dofs: np.ndarray, notes: dict | None = None)
         The model's fit DOFs (:func:`lsqi_prep.prepare.model_dofs`); ``m >= k``.
     notes : dict, optional
         More JSON-ready notes for the record's provenance (e.g. how gridpoints were chosen).
+    transfer_dofs : (t, 2) int64, optional
+        DOFs beyond ``dofs`` that transitions from this model read (its targets' fit DOFs).
 
     Raises
     ------
@@ -72,6 +79,7 @@ def factor_model(pm: PreparedModel, dofs: np.ndarray, notes: dict | None = None)
         geometry=pm.geometry,
         info={**pm.info, **(notes or {})},
         source=str(spec.source),
+        transfer_dofs=transfer_dofs,
     )
 
 
@@ -85,8 +93,12 @@ def model_record(
     geometry: Geometry | None = None,
     info: dict | None = None,
     source: str = "",
+    transfer_dofs: np.ndarray | None = None,
 ) -> FactoredModel:
-    """The table record of a mass-normalized mode set at ``dofs`` (see :func:`factor_model`)."""
+    """The table record of a mass-normalized mode set at ``dofs`` (see :func:`factor_model`).
+
+    The displacement weights are ``ms.omega``: exactly 0 for the modes ``ms.rigid`` flags.
+    """
     if dofs.shape[0] < ms.n_modes:
         raise NumericalError(
             f"model {name!r}: {dofs.shape[0]} gridpoint DOFs for {ms.n_modes} modes; the fit "
@@ -100,6 +112,9 @@ def model_record(
         where = f" ({source})" if source else ""
         raise NumericalError(f"model {name!r}{where}: {e}") from None
     pids = np.array(list(dict.fromkeys(dofs[:, 0].tolist())), dtype=np.int64)
+    transfer = None
+    if transfer_dofs is not None and len(transfer_dofs):
+        transfer = ms.restrict(np.asarray(transfer_dofs, dtype=np.int64).reshape(-1, 2))
     info = info or {}
     prov = sub.provenance
     gm = info.get("gm_as_read")
@@ -129,6 +144,9 @@ def model_record(
             "normalization": info.get("normalization_as_read", ""),
             "build_info": _build_info(info),
         },
+        rigid=None if sub.rigid is None else sub.rigid.astype(np.uint8),
+        transfer_dofs=None if transfer is None else transfer.dofs,
+        transfer_shapes=None if transfer is None else transfer.shapes,
     )
     return FactoredModel(record, disp, vel)
 

@@ -36,15 +36,28 @@ METHODS = ("lsqi", "pinv", "direct", "zero")
 Model = TableModel
 
 
+def source_dofs(model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """``(dofs (n, 2), shapes (n, k))``: every row a transition from ``model`` can read, its
+    fit DOFs then its transfer DOFs (the fit DOFs of its targets it does not fit on)."""
+    if model.transfer_dofs is None or len(model.transfer_dofs) == 0:
+        return model.dofs, model.shapes
+    return (
+        np.vstack([model.dofs, model.transfer_dofs]),
+        np.vstack([model.shapes, model.transfer_shapes]),
+    )
+
+
 def rows_of(model: Model, dofs: np.ndarray) -> np.ndarray:
-    """Row positions of ``dofs`` ((n, 2) point, component) in ``model``.
+    """Row positions of ``dofs`` ((n, 2) point, component) among the rows of ``model`` that
+    a transition from it reads (:func:`source_dofs`).
 
     Raises
     ------
     SelectionError
         Naming the DOFs the model lacks (a transition needs every target DOF in the source).
     """
-    keys = {(int(p), int(c)): i for i, (p, c) in enumerate(model.dofs)}
+    have, _ = source_dofs(model)
+    keys = {(int(p), int(c)): i for i, (p, c) in enumerate(have)}
     rows, missing = [], []
     for p, c in np.asarray(dofs).reshape(-1, 2):
         i = keys.get((int(p), int(c)))
@@ -118,7 +131,7 @@ class Transition:
     energy_retention : (float, float)
         ``(rho_V, rho_T)``, fractions of potential and kinetic energy kept.
     S : (m, k_source) float64
-        Source shapes at the target's DOFs.
+        Source shapes at the target's DOFs (from its fit and transfer rows).
     W_displacement, W_velocity : (k_target, k_source) float64
         ``U^T S`` for the target's displacement and velocity factors (``beta = W eta``).
     """
@@ -138,7 +151,7 @@ class Transition:
             )
         self.source, self.target, self.method = source, target, method
         self.energy_retention = (float(rho[0]), float(rho[1]))
-        self.S = np.ascontiguousarray(source.shapes[rows_of(source, target.dofs)])
+        self.S = np.ascontiguousarray(source_dofs(source)[1][rows_of(source, target.dofs)])
         d, v = target.displacement, target.velocity
         self.W_displacement = d["U"].T @ self.S
         self.W_velocity = v["U"].T @ self.S
@@ -258,6 +271,12 @@ class Table:
     def models(self) -> list[str]:
         """Model names in flight-time order."""
         return list(self._models)
+
+    @property
+    def length_scale(self) -> float:
+        """What the stored rotational rows were multiplied by (1 for a format 1.0 table)."""
+        scale = self.content.length_scale
+        return 1.0 if scale is None else float(scale)
 
     def model(self, name: str) -> Model:
         try:

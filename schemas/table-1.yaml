@@ -83,6 +83,7 @@ dimensions:
   m: number of selected DOFs of a model (rows of its fitting matrix A); m >= k
   k: number of modes a model retains (columns of A)
   p: number of distinct points among the selected DOFs of a model
+  t: number of DOFs, beyond its own, at which transitions from a model read its shapes
 
 placeholders:
   model:
@@ -245,6 +246,17 @@ groups:
         field: build_parameters
         encoding: json
         meaning: every build parameter, as one JSON object
+      - name: length_scale
+        dtype: <f8
+        shape: []
+        units: model length unit per radian
+        required: false
+        field: length_scale
+        meaning: >-
+          the characteristic length that multiplies the rotational rows (components 4..6) of
+          every model's shapes, transfer_shapes and factors (the manifest's length_scale, 1 when
+          it gives none), so that rotations are fitted in length units; a runtime uses the
+          stored rows as they are. Absent in format 1.0 tables (no scaling)
     datasets:
       - name: model_names
         dtype: string
@@ -336,7 +348,9 @@ groups:
         shape: [m, k]
         units: model units (mass-normalized)
         required: true
-        meaning: mass-normalized mode shapes at dofs, S^T M S = I; this is the fitting matrix A
+        meaning: >-
+          mass-normalized mode shapes at dofs, S^T M S = I, rotational rows multiplied by the
+          root attribute length_scale; this is the fitting matrix A
       - name: mode_ids
         dtype: <i8
         shape: [k]
@@ -354,7 +368,9 @@ groups:
         shape: [k]
         units: rad/s
         required: true
-        meaning: circular frequencies (0 for rigid-body modes); V = sum(omega^2 eta^2)
+        meaning: >-
+          circular frequencies, sqrt(max(eigenvalue, 0)), and exactly 0 for the modes flagged in
+          rigid whatever eigenvalue was printed; V = sum(omega^2 eta^2)
       - name: frequencies_hz
         dtype: <f8
         shape: [k]
@@ -367,6 +383,34 @@ groups:
         units: model mass unit
         required: true
         meaning: generalized masses as read, before normalization; NaN when not known
+      - name: rigid
+        dtype: '|u1'
+        shape: [k]
+        units: ''
+        required: false
+        meaning: >-
+          1 for a mode the manifest's rigid-body rule (rigid_threshold) classified as rigid, 0
+          otherwise. A rigid mode has omega = 0 exactly and s = 0 in the displacement factors:
+          an unconstrained column of the LSQI fit, carrying no strain energy (MATH.md section
+          1). Absent in format 1.0 tables (no mode flagged)
+      - name: transfer_dofs
+        dtype: <i8
+        shape: [t, 2]
+        units: ''
+        required: false
+        meaning: >-
+          DOFs (point id, component) beyond dofs at which planned transitions from this model
+          read its shapes: the fit DOFs of its targets that are not its own (another segment's
+          gridpoints). Absent when there are none
+      - name: transfer_shapes
+        dtype: <f8
+        shape: [t, k]
+        units: model units (mass-normalized)
+        required: false
+        meaning: >-
+          the mode shapes at transfer_dofs, scaled as shapes. A transition source -> target
+          takes the source's rows at the target's dofs from dofs/shapes and
+          transfer_dofs/transfer_shapes together
 
   - path: /models/{model}/{factor_set}
     description: >-

@@ -34,6 +34,21 @@ def build_text(summary) -> str:
             f"  {m['name']:<12} {m['time']:>7.1f} {m['modes']:>5} {m['dofs']:>5} "
             f"{m['cond_A']:>10.3g} {m['f_first']:>8.3f} {m['f_last']:>8.3f}"
         )
+    if len(summary.segments) > 1:
+        for seg in summary.segments:
+            span = f"{seg['models'][0]}..{seg['models'][-1]}"
+            where = "" if seg["name"] == span else f" ({span})"
+            event = f", after {seg['event']}" if seg["event"] else ""
+            lines.append(f"  segment {seg['name']}{where}{event}")
+    for m in summary.models:
+        if m["left_out"]:
+            shown = ", ".join(
+                f"{x['mode']} ({x['frequency_hz']:.3g} Hz, share {x['share']:.2f})"
+                for x in m["left_out"]
+            )
+            lines.append(
+                f"  model {m['name']}: left out mode(s) the fit components do not observe: {shown}"
+            )
     for t in summary.transitions:
         lines.append(f"  transition {t[0]} -> {t[1]}  energy retention V {t[2]:g}, T {t[3]:g}")
     lines.extend(f"  warning: {w}" for w in summary.warnings)
@@ -84,10 +99,12 @@ def set_text(summary) -> str:
     ]
     g = summary.gridpoints
     if g["selection"] == "joint":
-        lines.append(
-            f"  gridpoints: chosen jointly over {len(g['over'])} dispersion(s): "
-            f"{len(g['ids'])} points, worst condition number {g['worst_cond']:.4g}"
-        )
+        for group in g["groups"]:
+            where = "" if len(g["groups"]) == 1 else f" for {group['name']}"
+            lines.append(
+                f"  gridpoints{where}: chosen jointly over {len(g['over'])} dispersion(s): "
+                f"{len(group['ids'])} points, worst condition number {group['worst_cond']:.4g}"
+            )
     else:
         lines.append(f"  gridpoints: {g['method']}, per dispersion")
     warned = sum(r.findings for r in res)

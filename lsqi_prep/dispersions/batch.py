@@ -17,8 +17,9 @@ from pathlib import Path
 
 from .. import __version__
 from ..errors import LsqiError, ManifestError, SelectionError
-from ..gridpoints.plan import pick_for_manifest
+from ..gridpoints.plan import Group, gridpoint_groups, pick_group
 from ..manifest import Manifest
+from ..segments import plan_segments, segment_of
 from . import index
 from .tasks import (
     DispersionResult,
@@ -80,15 +81,21 @@ def _previous(folder: Path, resume: bool) -> dict:
 
 
 def joint_gridpoints(man: Manifest, engine, settings: Settings):
-    """``((point_ids, notes), figures, failures)`` of a joint selection over the sample, or
+    """``((points, notes), figures, failures)`` of a joint selection over the sample, or
     ``(None, figures, {})`` when each dispersion keeps the manifest's own rule (explicit lists,
     or ``gridpoints: each``).
 
-    ``failures`` maps the ids of the sample that could not be read to the message.
+    The selection is joint per group of models sharing a list (a segment, by default;
+    :func:`lsqi_prep.gridpoints.plan.gridpoint_groups` of the first dispersion read): one list
+    for the group's models of every dispersion of the sample.  ``points`` and ``notes`` map the
+    model names of the automatic groups to their list and notes (the explicit ones are the
+    manifest's in every dispersion); ``failures`` the ids of the sample that could not be read
+    to the message.
     """
     spec = man.dispersions
-    if man.gridpoints.method != "auto" or spec.gridpoints == "each":
-        how = "explicit" if man.gridpoints.method != "auto" else "each"
+    auto = any(g.method == "auto" for g in man.gridpoint_specs())
+    if not auto or spec.gridpoints == "each":
+        how = "explicit" if not auto else "each"
         return None, {"selection": how, "method": man.gridpoints.method}, {}
     sample = spec.selection_sample()
     tasks = [DispersionTask(man, d, "", None, "", settings) for d in sample]
@@ -104,27 +111,50 @@ def joint_gridpoints(man: Manifest, engine, settings: Settings):
             "gridpoints: no dispersion of the selection sample could be read: "
             + "; ".join(f"{d}: {m}" for d, m in failures.items())
         )
+    segments = plan_segments(man, [pm.modes.point_ids for pm in prepared[over[0]]])
     models = [
         dataclasses.replace(pm, spec=dataclasses.replace(pm.spec, name=f"{d}/{pm.spec.name}"))
         for d in over
         for pm in prepared[d]
     ]
     del prepared
-    pick = pick_for_manifest(man, models)
-    notes = pick.notes()
-    cond = notes.pop("gridpoint_cond")
-    notes["gridpoint_joint_over"] = over
-    ids = [int(p) for p in pick.result.point_ids]
+    points, notes, cond, groups = {}, {}, {}, []
+    for g in gridpoint_groups(man, segments):
+        if g.spec.method != "auto":
+            continue
+        joint = Group(
+            g.name,
+            tuple(f"{d}/{m}" for d in over for m in g.models),
+            g.spec,
+            g.event,
+            tuple(f"{d}/{m}" for d in over for m in g.sources),
+        )
+        pick = pick_group(man, models, joint)
+        n = pick.notes()
+        cond.update(n.pop("gridpoint_cond"))
+        n["gridpoint_joint_over"] = over
+        ids = [int(p) for p in pick.result.point_ids]
+        for m in g.models:
+            points[m] = ids
+            notes[m] = {**n, "segment": segment_of(segments, m).name}
+        groups.append(
+            {
+                "name": g.name,
+                "models": list(g.models),
+                "ids": ids,
+                "worst_cond": n["gridpoint_worst_cond"],
+            }
+        )
     figures = {
         "selection": "joint",
         "method": "auto",
         "over": over,
-        "ids": ids,
-        "worst_cond": notes["gridpoint_worst_cond"],
+        "ids": list(dict.fromkeys(p for g in groups for p in g["ids"])),
+        "worst_cond": max(g["worst_cond"] for g in groups),
         "cond": cond,
-        "notes": notes,
+        "groups": groups,
     }
-    return (ids, notes), figures, failures
+    return (points, notes), figures, failures
 
 
 def build_set(

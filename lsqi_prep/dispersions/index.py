@@ -7,7 +7,10 @@ Layout (format ``lsqi-prep-dispersions/1``)::
       "manifest": "/abs/flight.yaml", "manifest_sha256": "...", "tool_version": "0.1.0",
       "nominal": 0,
       "gridpoints": {"selection": "joint", "method": "auto", "over": [0, 1, 2], "ids": [...],
-                     "worst_cond": 12.3, "sha256": "..."},
+                     "worst_cond": 12.3, "cond": {"0/t000": 4.1, ...},
+                     "groups": [{"name": "stack", "models": ["t000", ...], "ids": [...],
+                                 "worst_cond": 12.3}, ...],
+                     "sha256": "..."},
       "dispersions": [
         {"id": 0, "nominal": true, "table": "0.h5", "status": "ok", "sha256": "...",
          "inputs": {"/abs/d000/t000.f06": "..."}, "findings": 0, "message": null,
@@ -17,9 +20,12 @@ Layout (format ``lsqi-prep-dispersions/1``)::
       "summary": {"ok": 199, "failed": 1}
     }
 
-``table`` is relative to the folder of ``index.json``; ``sha256`` is the table file's digest;
-``inputs`` the digests of every input file of the dispersion; ``findings`` the number of
-warnings the build reported; ``message`` says why a dispersion ``failed`` (null when ``ok``).
+A joint selection is made per group of models sharing a list (a segment between topology
+events by default); ``ids`` is every point chosen for some group, ``worst_cond`` the worst over
+the groups.  ``table`` is relative to the folder of ``index.json``; ``sha256`` is the table
+file's digest; ``inputs`` the digests of every input file of the dispersion; ``findings`` the
+number of warnings the build reported; ``message`` says why a dispersion ``failed`` (null when
+``ok``).
 The entries are in the manifest's order (nominal first), so two builds of one set give the
 same index.  Only the JSON layout is here: :mod:`.batch` writes it, the runtime reads it.
 """

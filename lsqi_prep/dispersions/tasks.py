@@ -149,7 +149,7 @@ def selection_digest(gridpoints: tuple | None) -> str:
     """A digest of a joint gridpoint choice (ids and notes), "" for none."""
     if gridpoints is None:
         return ""
-    text = json.dumps([list(gridpoints[0]), gridpoints[1]], sort_keys=True, allow_nan=False)
+    text = json.dumps([gridpoints[0], gridpoints[1]], sort_keys=True, allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
 
 

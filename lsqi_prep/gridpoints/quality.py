@@ -23,21 +23,21 @@ def candidate_blocks(
     modesets: Sequence,
     point_ids,
     components: Sequence[int] = DEFAULT_COMPONENTS,
-    length_scale: float | None = None,
 ) -> list[np.ndarray]:
     """The per-model candidate blocks from mode sets.
 
     Parameters
     ----------
     modesets : sequence of ModeSet
-        The models that take part (already mass-normalized as the caller needs).
+        The models that take part, in fit units: mass-normalized and, when rotations are
+        requested, their rotational rows multiplied by the length scale
+        (:meth:`lsqi_prep.modeset.ModeSet.scale_rotations`, which
+        :func:`lsqi_prep.prepare.prepare_model` applies), so that the blocks are the rows the
+        build's fit matrices hold.
     point_ids : (n_points,) int
         Candidate points; every model must have all ``components`` at each of them.
     components : sequence of int
         Components 1..6 (T1 T2 T3 R1 R2 R3).  Default ``(2, 3)``, the lateral translations.
-    length_scale : float, optional
-        Characteristic length (model length units) that multiplies rotational rows (components
-        4..6) so they carry displacement units.  Required when a rotation is requested.
 
     Returns
     -------
@@ -47,8 +47,8 @@ def candidate_blocks(
     Raises
     ------
     SelectionError
-        Bad components, a rotation without a length scale, or a model lacking DOFs (the
-        message names the model and the first missing ``point.component``).
+        Bad components, or a model lacking DOFs (the message names the model and the first
+        missing ``point.component``).
     """
     comps = np.asarray(list(components), dtype=np.int64).reshape(-1)
     if comps.size == 0:
@@ -57,18 +57,6 @@ def candidate_blocks(
         raise SelectionError(
             f"components: expected distinct components in 1..6, found {comps.tolist()}"
         )
-    rot = comps >= 4
-    if np.any(rot):
-        if length_scale is None:
-            raise SelectionError(
-                f"components: rotations {comps[rot].tolist()} have other units than "
-                "translations; give length_scale (a characteristic length in model units) "
-                "to scale the rotational rows"
-            )
-        if not (np.isfinite(length_scale) and length_scale > 0):
-            raise SelectionError(
-                f"length_scale: expected a finite length > 0, found {length_scale!r}"
-            )
     if len(modesets) == 0:
         raise SelectionError("modesets: expected at least one mode set, found none")
     pids = np.asarray(point_ids, dtype=np.int64).reshape(-1)
@@ -77,10 +65,7 @@ def candidate_blocks(
     blocks = []
     for ms in modesets:
         rows = ms.dof_index(dofs)
-        blk = ms.shapes[rows].reshape(pids.size, nc, ms.n_modes).copy()
-        if np.any(rot):
-            blk[:, rot, :] *= float(length_scale)
-        blocks.append(blk)
+        blocks.append(ms.shapes[rows].reshape(pids.size, nc, ms.n_modes).copy())
     return blocks
 
 

@@ -13,7 +13,8 @@ Per table: finite model times in order, transitions naming models of the table, 
 retention in [0, 1].  Per model: at least one mode and as many DOFs as modes; finite numbers
 (NaN only where the format means "not known": coordinates, generalized masses); DOFs unique
 (and, from format 1.1, sorted as the writer stores them) with components 0..6; their points
-listed once in ``point_ids``; weights ``w = omega >= 0`` for displacement and ones for velocity;
+listed once in ``point_ids``; weights ``w = omega >= 0`` for displacement and ones for velocity,
+``omega`` exactly 0 for the modes flagged ``rigid``, finite transfer rows;
 the factor identities and thresholds of MATH.md section 5 for both factor sets; and the checks
 the table stores (rank, tau, cond(A), cond(X), the residuals) agreeing with its data.
 """
@@ -194,6 +195,8 @@ def _model_findings(model: TableModel, th: dict, probes, sorted_rows: bool) -> l
     arrays += [(f"/{n}", getattr(model, n), True) for n in _NAN_ALLOWED]
     for fs in FACTOR_SETS:
         arrays += [(f"/{fs}/{n}", getattr(model, fs)[n], False) for n in _FACTOR_ARRAYS]
+    if model.transfer_shapes is not None:
+        arrays.append(("/transfer_shapes", model.transfer_shapes, False))
     for where, value, nan_ok in arrays:
         a = np.asarray(value, dtype=np.float64)
         bad = np.isinf(a) if nan_ok else ~np.isfinite(a)
@@ -217,6 +220,16 @@ def _model_findings(model: TableModel, th: dict, probes, sorted_rows: bool) -> l
         if not np.array_equal(w, want):
             what = "omega" if fs == "displacement" else "ones"
             add("content.weights", f"/{fs}/w", f"expected w = {what}, found {w.tolist()}")
+    if model.rigid is not None:
+        flagged = np.asarray(model.rigid).astype(bool)
+        if flagged.shape == omega.shape and np.any(flagged & (omega != 0)):
+            bad = flagged & (omega != 0)
+            add(
+                "content.rigid",
+                "/rigid",
+                f"modes {np.asarray(model.mode_ids)[bad].tolist()} are flagged rigid but their "
+                f"omega is {omega[bad].tolist()}, not exactly 0",
+            )
     if not numeric_ok:
         return out  # identities of non-finite or misshapen numbers tell nothing more
     for fs in FACTOR_SETS:

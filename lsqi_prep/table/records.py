@@ -34,7 +34,7 @@ class TableModel:
     coordinates : (p, 3) float64
         Basic-frame coordinates of ``point_ids``; NaN when there is no geometry.
     shapes : (m, k) float64
-        Mass-normalized mode shapes at ``dofs``.
+        Mass-normalized mode shapes at ``dofs`` (rotational rows times the length scale).
     mode_ids : (k,) int64
     eigenvalues : (k,) float64, (rad/s)^2
     omega : (k,) float64, rad/s
@@ -50,6 +50,13 @@ class TableModel:
     provenance : dict
         ``source_path, source_sha256, source_format, normalization`` (str) and ``subcase``
         (int or None).
+    rigid : (k,) uint8 or None
+        1 for the modes the rigid-body rule classified as rigid (omega exactly 0); None: none
+        flagged (a format 1.0 table).
+    transfer_dofs : (t, 2) int64 or None
+        DOFs beyond ``dofs`` that transitions from this model read (its targets' fit DOFs).
+    transfer_shapes : (t, k) float64 or None
+        The shapes at ``transfer_dofs``.
     """
 
     name: str
@@ -68,6 +75,9 @@ class TableModel:
     velocity: dict
     checks: dict
     provenance: dict
+    rigid: np.ndarray | None = None
+    transfer_dofs: np.ndarray | None = None
+    transfer_shapes: np.ndarray | None = None
 
     @property
     def n_modes(self) -> int:
@@ -104,6 +114,8 @@ class TableContent:
     tool_version : str
     created_utc : str or None
         ISO 8601 UTC time; the writer fills in the current time when None.
+    length_scale : float or None
+        What the rotational rows were multiplied by (None: not recorded, a format 1.0 table).
     """
 
     models: list
@@ -112,3 +124,4 @@ class TableContent:
     manifest_text: str
     tool_version: str
     created_utc: str | None = None
+    length_scale: float | None = None
