@@ -51,6 +51,14 @@ modelset:
   seed: 2012
   # Energy retention fraction rho of the LSQI constraint (MATH.md section 2), in (0, 1].
   energy_retention: 1.0
+  # At an event (a separation: grids leave), a source mode with no match whose squared motion
+  # lies at least this much on the leaving grids is counted as departing with them (MX010).
+  event_leaving_share: 0.5
+  # Without a topology change, more than this share of the principal angles between two
+  # consecutive mode sets' spans above subspace_angle_deg is MX012 (at least two of them): a
+  # model in other frames or units turns many directions; a mode crossing the edge of a count
+  # window turns one, modes re-mixing within the shared span (burnout) none.
+  unexplained_share: 0.3
   # Dispersed sets (the dispersion view): a dispersion's mode whose frequency lies more than
   # this many standard deviations (over the dispersions) from the mean is an outlier (MD003);
   # 3 sigma holds 99.7 % of a normal spread.  A mode's best MAC against the nominal below

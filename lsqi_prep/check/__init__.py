@@ -11,9 +11,10 @@ One call, :func:`run_checks`, does everything the command needs::
   :mod:`.tables`, anything else as a mode-set file by :mod:`.modes`.
 - With a manifest, each model's source is checked with what the manifest says about it
   (companion eigenvalues, ``mass_normalized``, subcase, geometry), the selected gridpoints are
-  judged per model, and the model set (flight order, the manifest's mode selection and
-  transitions) by :mod:`.modelset`; a dispersed manifest's nominal so, and every dispersion
-  against the nominal by :mod:`.dispersions`.
+  judged per model (and the modes the ``observed`` rule left out listed), and the model set
+  (flight order, segments and events, the manifest's mode selection and transitions) by
+  :mod:`.modelset`; a dispersed manifest's nominal so, and every dispersion against the
+  nominal by :mod:`.dispersions`.
 
 Nothing here changes data.  Bad usage (no input at all, an invalid configuration or manifest)
 raises :class:`~lsqi_prep.errors.LsqiError` (exit status 2 in the CLI); everything found in the
@@ -32,17 +33,25 @@ import numpy as np
 
 from ..errors import LsqiError, SelectionError
 from ..factors import factor_model
-from ..gridpoints.plan import choose_gridpoints
-from ..load import ModelFiles
+from ..gridpoints.plan import plan_fit
+from ..load import ModelFiles, prepare_in_order
 from ..manifest import Manifest, load_manifest
-from ..prepare import attach_companion, model_dofs
+from ..prepare import attach_companion
 from ..readers import pick_subcase, read_eigenvalues
 from ..readers.bdf import read_geometry
+from ..segments import event_between, plan_segments
 from .config import CheckConfig, load_config
 from .dispersions import DispersionView, dispersion_view, report_dispersions
 from .findings import CODES, Collector, Finding, exit_code
 from .modelset import ModelInput, check_modelset
-from .modes import check_file, check_geometry, check_gridpoints, check_sets, read_for_check
+from .modes import (
+    check_file,
+    check_geometry,
+    check_gridpoints,
+    check_left_out,
+    check_sets,
+    read_for_check,
+)
 from .report import to_json, to_junit, to_text
 from .tables import check_table, is_table_file
 
@@ -153,11 +162,9 @@ def run_checks(
 
 def _check_manifest(man, out: Collector, cfg: CheckConfig) -> None:
     """Each model's files (read once) with what the manifest says about them, then the model
-    set prepared, gridpoints chosen and factored exactly as the build does it."""
+    set prepared, segmented, gridpoints chosen and factored exactly as the build does it."""
     mfile = str(man.path)
     files = [_model_files(spec, man, out, cfg) for spec in man.models]
-    prepared = []
-    points = man.gridpoints.reader_filter()
     for spec, mf in zip(man.models, files, strict=True):
         if mf is None:
             out.add(
@@ -167,8 +174,11 @@ def _check_manifest(man, out: Collector, cfg: CheckConfig) -> None:
                 model=spec.name,
             )
             return
+    prepared = []
+    models = prepare_in_order(man, files, man.reader_filter())
+    for spec in man.models:
         try:
-            prepared.append(mf.prepare(man.modes, points))
+            prepared.append(next(models))
         except LsqiError as e:
             out.add(
                 "MX009-skipped",
@@ -177,38 +187,61 @@ def _check_manifest(man, out: Collector, cfg: CheckConfig) -> None:
                 model=spec.name,
             )
             return
+    segments = plan_segments(man, [pm.modes.point_ids for pm in prepared])
     try:
-        chosen, notes = choose_gridpoints(man, prepared)
+        plan = plan_fit(man, prepared, segments)
     except LsqiError as e:
         out.add("MX009-skipped", f"gridpoints cannot be chosen: {e}", file=mfile)
         return
-    models = []
+    inputs = []
     for pm in prepared:
-        dofs = model_dofs(pm.modes, chosen, man.components)
+        name = pm.spec.name
+        dofs = plan.dofs[name]
         check_gridpoints(
             pm.modes,
             dofs,
             out,
             cfg,
             file=str(pm.spec.source),
-            model=pm.spec.name,
+            model=name,
             declared_mass_normalized=True,
         )
-        rigid = np.isin(pm.modes.mode_ids, pm.info.get("rigid_modes", []))
-        models.append(ModelInput(pm.spec.name, pm.modes, rigid, dofs, _record(pm, dofs, notes)))
+        check_left_out(
+            pm.info.get("modes_left_out"),
+            pm.info.get("observed_threshold"),
+            out,
+            file=str(pm.spec.source),
+            model=name,
+        )
+        inputs.append(
+            ModelInput(
+                name,
+                pm.modes,
+                np.asarray(pm.modes.rigid, dtype=bool),
+                dofs,
+                _record(pm, dofs, plan.notes[name], plan.transfer[name]),
+                mass=pm.info.get("rigid_body_mass"),
+            )
+        )
+    points = {pm.spec.name: pm.modes.point_ids for pm in prepared}
+    events = {}
+    for t in man.transitions:
+        ev = event_between(segments, t.from_, t.to, points)
+        if ev is not None:
+            events[(t.from_, t.to)] = ev
     transitions = [
         (t.from_, t.to, t.energy_retention_v, t.energy_retention_t) for t in man.transitions
     ]
-    check_modelset(models, out, cfg, transitions=transitions, file=mfile)
+    check_modelset(inputs, out, cfg, transitions=transitions, file=mfile, events=events)
 
 
-def _record(pm, dofs, notes):
+def _record(pm, dofs, notes, transfer):
     """The table record of a model at its gridpoints (None when it cannot be factored: the
     gridpoint checks above say why)."""
     if dofs.shape[0] < pm.modes.n_modes:
         return None
     try:
-        return factor_model(pm, dofs, notes).record
+        return factor_model(pm, dofs, notes, transfer).record
     except LsqiError:
         return None
 
@@ -249,7 +282,8 @@ def _model_files(spec, man, out: Collector, cfg: CheckConfig) -> ModelFiles | No
         out.ran_on(src, ["GP005-geometry", "MS013-frame"])
         geometry = _geometry(spec, out)
         if geometry is not None:
-            points = man.gridpoints.points if man.gridpoints.method == "explicit" else None
+            grids = man.gridpoints_for(spec.name)
+            points = grids.points if grids.method == "explicit" else None
             for ms, label in zip(res.sets, res.labels, strict=True):
                 check_geometry(ms, geometry, points, out, file=src, model=label)
     return ModelFiles(spec, contents.format, sets, contents.tables, companion, geometry)

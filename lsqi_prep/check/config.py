@@ -44,6 +44,8 @@ _RULES: dict[str, dict[str, tuple]] = {
         "random_states": ("int", 0, True, None),
         "seed": ("int", 0, True, None),
         "energy_retention": ("float", 0.0, False, 1.0),
+        "event_leaving_share": ("float", 0.0, False, 1.0),
+        "unexplained_share": ("float", 0.0, True, 1.0),
         "dispersion_outlier_sigma": ("float", 0.0, False, None),
     },
     "factors": {

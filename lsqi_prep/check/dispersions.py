@@ -27,10 +27,10 @@ import numpy as np
 
 from ..errors import LsqiError
 from ..factors import factor_model
-from ..gridpoints.plan import choose_gridpoints
+from ..gridpoints.plan import plan_fit
 from ..load import load_models
 from ..manifest import Manifest
-from ..prepare import model_dofs
+from ..segments import plan_segments
 from .config import CheckConfig
 from .findings import Collector
 from .modelset import ModelInput, energy_forecast, track_modes
@@ -83,16 +83,17 @@ class DispersionView:
 def _model_inputs(man: Manifest, prepared) -> dict:
     """The models as the build stores them, for the energy forecasts (None where the model
     cannot be factored: the per-model checks say why)."""
-    chosen, notes = choose_gridpoints(man, prepared)
+    plan = plan_fit(man, prepared, plan_segments(man, [pm.modes.point_ids for pm in prepared]))
     out = {}
     for pm in prepared:
-        rigid = np.isin(pm.modes.mode_ids, pm.info.get("rigid_modes", []))
-        dofs = model_dofs(pm.modes, chosen, man.components)
+        name = pm.spec.name
+        dofs = plan.dofs[name]
         try:
-            record = factor_model(pm, dofs, notes).record
+            record = factor_model(pm, dofs, plan.notes[name], plan.transfer[name]).record
         except LsqiError:
             record = None
-        out[pm.spec.name] = ModelInput(pm.spec.name, pm.modes, rigid, dofs, record)
+        rigid = np.asarray(pm.modes.rigid, dtype=bool)
+        out[name] = ModelInput(name, pm.modes, rigid, dofs, record)
     return out
 
 

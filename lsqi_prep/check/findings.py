@@ -89,6 +89,11 @@ CODES: Mapping[str, CheckCode] = _codes(
         ERROR,
         "output frames (CD) unknown: the geometry cannot be read or lacks grids of the mode set",
     ),
+    (
+        "MS014-max-unit-mass",
+        ERROR,
+        "NORM=MAX vectors (largest component 1) beside generalized masses that are all exactly 1",
+    ),
     ("GP001-missing", ERROR, "selected DOFs are not in the mode set"),
     ("GP002-rows", ERROR, "fewer selected DOFs than modes"),
     ("GP003-rank", ERROR, "mode shapes at the selected DOFs are rank deficient"),
@@ -99,6 +104,11 @@ CODES: Mapping[str, CheckCode] = _codes(
         "above cond_fail)",
     ),
     ("GP005-geometry", WARNING, "selected points have no geometry"),
+    (
+        "GP006-unobserved",
+        INFO,
+        "modes left out of the selection because the fit components do not observe them",
+    ),
     ("MX001-common", ERROR, "the models share too few DOFs to compare or fit"),
     ("MX002-lost", INFO, "a mode of one model has no match in the next"),
     ("MX003-new", INFO, "a mode of the next model matches none of the previous one"),
@@ -112,6 +122,22 @@ CODES: Mapping[str, CheckCode] = _codes(
     ("MX007-twang", WARNING, "the pinv fit would multiply the energy (a 'twang' at transition)"),
     ("MX008-residual", WARNING, "the LSQI fit leaves a large relative residual"),
     ("MX009-skipped", WARNING, "transition checks could not run (masses unknown, rank deficient)"),
+    (
+        "MX010-event",
+        INFO,
+        "a transition across an event (separation): grids leaving, modes lost and new, "
+        "retention planned",
+    ),
+    (
+        "MX011-event-retention",
+        WARNING,
+        "grids leave at an event but the planned energy retention keeps all the energy",
+    ),
+    (
+        "MX012-unexplained",
+        WARNING,
+        "consecutive mode sets span different motions although no topology change happens",
+    ),
     (
         "MD001-spread",
         INFO,

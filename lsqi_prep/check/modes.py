@@ -27,6 +27,7 @@ __all__ = [
     "check_file",
     "check_geometry",
     "check_gridpoints",
+    "check_left_out",
     "check_modeset",
     "model_label",
     "rigid_body_mask",
@@ -45,8 +46,11 @@ MODESET_CODES = (
     "MS010-mass-nonpositive",
     "MS011-stiffness",
     "MS012-duplicate",
+    "MS014-max-unit-mass",
 )
 GRIDPOINT_CODES = ("GP001-missing", "GP002-rows", "GP003-rank", "GP004-cond")
+#: A vector whose largest magnitude is within this of 1 is NORM=MAX as printed (7 digits).
+_MAX_RTOL = 1e-6
 
 
 def model_label(file: str, ms: ModeSet, n_sets: int) -> str:
@@ -115,6 +119,64 @@ def check_modeset(
             )
         _rigid(ms, out, at, c)
     _masses(ms, out, at, c, noise, declared_mass_normalized)
+    _max_with_unit_masses(ms, out, at)
+
+
+def _max_with_unit_masses(ms: ModeSet, out: Collector, at: dict) -> None:
+    """MS014: NORM=MAX vectors (every largest magnitude 1, over all components or over the
+    translations) beside generalized masses that are all exactly 1.  Such masses belong to
+    mass-normalized vectors (or were never printed), so the build would take the MAX vectors
+    as mass-normalized: shapes too large by ``1/sqrt(m_gen)``, typically 10 to 1000 times."""
+    gm = ms.generalized_mass
+    if gm is None or ms.n_modes < 2 or ms.n_dof == 0 or not np.all(gm == 1.0):
+        return
+    # NORM=MAX scales the largest component to 1: of all components, or of the
+    # translations where a solver (or a converter) leaves the rotations out.
+    peaks = [np.max(np.abs(ms.shapes), axis=0)]
+    trans = np.isin(ms.dofs[:, 1], (0, 1, 2, 3))
+    if np.any(trans):
+        peaks.append(np.max(np.abs(ms.shapes[trans]), axis=0))
+    if not any(np.all(np.abs(p - 1.0) <= _MAX_RTOL) for p in peaks):
+        return
+    out.add(
+        "MS014-max-unit-mass",
+        f"every one of the {ms.n_modes} vectors has its largest component exactly 1 (NORM=MAX) "
+        "but every generalized mass is exactly 1, as for mass-normalized vectors: the "
+        "masses belong to another normalization (or were not printed), and the vectors would "
+        "be used unscaled; give the generalized masses of this run",
+        modes=ms.mode_ids,
+        value=ms.n_modes,
+        **at,
+    )
+
+
+def check_left_out(
+    left_out, threshold, out: Collector, *, file: str | None, model: str | None
+) -> None:
+    """GP006: the modes the manifest's ``observed`` rule left out of a model's selection.
+
+    Parameters
+    ----------
+    left_out : list of dict or None
+        ``mode, frequency_hz, share`` per mode (:func:`lsqi_prep.prepare.select_modes`).
+    threshold : float or None
+        The rule's least share.
+    """
+    out.ran_on(file, ["GP006-unobserved"])
+    if not left_out:
+        return
+    shown = ", ".join(
+        f"{x['mode']} ({x['frequency_hz']:.4g} Hz, share {x['share']:.2f})" for x in left_out
+    )
+    out.add(
+        "GP006-unobserved",
+        f"{len(left_out)} mode(s) left out of the selection: the fit components do not observe "
+        f"them: {shown}",
+        modes=[x["mode"] for x in left_out],
+        value=max(x["share"] for x in left_out),
+        threshold=threshold,
+        **{"file": file, "model": model},
+    )
 
 
 def _duplicates(ms: ModeSet, out: Collector, at: dict) -> None:
