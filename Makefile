@@ -18,6 +18,9 @@ demo: $(STAMP)
 	$(BIN)/lsqi-prep build sample_fems/manifest.yaml -o build/sample.h5
 	$(BIN)/lsqi-prep validate build/sample.h5
 	$(BIN)/python -m lsqi_prep.demo build/sample.h5
+	$(BIN)/lsqi-prep build sample_fems/boosters/manifest.yaml -o build/boosters.h5
+	$(BIN)/lsqi-prep validate build/boosters.h5
+	$(BIN)/python -m lsqi_prep.demo build/boosters.h5
 
 test: $(STAMP) c-tests
 	$(BIN)/python -m pytest -q -rs

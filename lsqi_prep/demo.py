@@ -1,8 +1,9 @@
-"""The main job on the sample set: one transition with each method across two switches.
+"""The main job on a sample set: one transition with each method across its switches.
 
 Run as ``python -m lsqi_prep.demo TABLE`` (``make demo`` builds the table first).  The state
 is a static lateral deflection (a distributed side load, as from wind shear, resolved in the
-source model's modes) plus free vibration in the first bending modes.  For each method the
+source model's modes) plus free vibration in the first bending modes.  The switches are a
+mid-ascent one and every separation (staging, booster or core separation).  For each method the
 table shows the energy ratios V1/V0 and T1/T0 and the relative displacement and velocity fit
 errors at the gridpoints: what the paper shows is pinv's jump in strain energy and LSQI's
 continuity.
@@ -43,20 +44,33 @@ def demo_state(model: Model, *, load_n: float = 2.0e4, amplitude: float = 0.02):
 
 
 def switches(table: Table) -> list[tuple[str, str, str]]:
-    """A mid-ascent switch and the staging switch (the one where the grid count drops)."""
+    """A mid-ascent switch, then every separation (a switch into another segment; in a table
+    without segments one where the grid count drops), named as the manifest names the event
+    (``segments:``), else "staging"."""
     plan = [(a, b) for a, b, _ in table.transitions]
-    staging = [
-        (a, b) for a, b in plan if len(table.model(b).point_ids) < len(table.model(a).point_ids)
-    ]
+
+    def segment(name):
+        return table.model(name).provenance.get("build_info", {}).get("segment")
+
+    def separates(a, b):
+        if segment(a) is not None and segment(b) is not None:
+            return segment(a) != segment(b)
+        return len(table.model(b).point_ids) < len(table.model(a).point_ids)
+
+    staging = [(a, b) for a, b in plan if separates(a, b)]
     before = [(a, b) for a, b in plan if (a, b) not in staging]
     if staging:
         before = [p for p in before if plan.index(p) < plan.index(staging[0])]
+    events = {
+        s["from"]: s["event"]
+        for s in table.content.build_parameters.get("segments", [])
+        if s.get("event")
+    }
     out = []
     if before:
         a, b = before[len(before) // 2]
         out.append(("mid-ascent", a, b))
-    if staging:
-        out.append(("staging", *staging[0]))
+    out.extend((events.get(b, "staging"), a, b) for a, b in staging)
     return out
 
 

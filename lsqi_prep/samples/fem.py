@@ -1,10 +1,11 @@
 """Finite-element assembly and eigensolution of a 3-D beam stick model with oscillators.
 
-Centreline nodes carry 6 DOFs (T1 T2 T3 R1 R2 R3 in the basic frame); an oscillator grid carries
+Beam nodes carry 6 DOFs (T1 T2 T3 R1 R2 R3 in the basic frame); an oscillator grid carries
 its 3 translations only (its rotations are not DOFs of the model and read as 0 in the mode
 shapes, as for a Nastran grid with PS=456).  Beam elements are Euler-Bernoulli 3-D frame
-elements along x with consistent mass; springs connect an oscillator to its node through a
-rigid offset.
+elements along x with consistent mass (several parallel beams: a core and strap-on boosters);
+springs connect an oscillator to its node, and one node to another (booster attachments),
+through a rigid offset.
 """
 
 from __future__ import annotations
@@ -13,8 +14,6 @@ import dataclasses
 
 import numpy as np
 import scipy.linalg
-
-from .vehicle import StickModel
 
 #: Rigid-body modes of a free-free model.
 N_RIGID = 6
@@ -90,6 +89,30 @@ def _cross(r: np.ndarray) -> np.ndarray:
 
 
 @dataclasses.dataclass(frozen=True)
+class Link:
+    """A spring between two beam nodes (a strap-on booster's attachment strut).
+
+    The spring acts at ``point``, which each node reaches through a rigid offset, so that
+    rigid-body motion of the two nodes costs no strain energy and the strut resists the
+    nodes' rotations as a real offset strut does.
+
+    Attributes
+    ----------
+    a, b : int
+        Positions of the two nodes in the structure's node list.
+    point : (3,) float64
+        Where the strut acts, basic frame, m.
+    stiffness : (3,) float64
+        Spring rates along basic x, y, z, N/m.
+    """
+
+    a: int
+    b: int
+    point: np.ndarray
+    stiffness: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
 class Assembly:
     """Global matrices of a stick model.
 
@@ -109,8 +132,30 @@ class Assembly:
     coords: dict
 
 
-def assemble(model: StickModel) -> Assembly:
-    """Assemble K and M of ``model`` (free-free)."""
+def _spring(K, rows_a, r_a, rows_b, r_b, stiffness) -> None:
+    """Add a spring from the point ``u_a + rot_a x r_a`` to ``u_b (+ rot_b x r_b)``.
+
+    ``rows_a`` are the 6 rows of node a; ``rows_b`` the 3 translation rows of an oscillator
+    (``r_b`` unused) or the 6 rows of node b.
+    """
+    # Spring stretch d = (u_b + rot_b x r_b) - (u_a + rot_a x r_a), rot x r = [r]x^T rot:
+    # d = [-I, [r_a]x, I, -[r_b]x] @ (u_a, rot_a, u_b, rot_b).
+    blocks = [-np.eye(3), _cross(r_a), np.eye(3)]
+    if len(rows_b) == 6:
+        blocks.append(-_cross(r_b))
+    T = np.hstack(blocks)
+    idx = np.r_[rows_a, rows_b]
+    K[np.ix_(idx, idx)] += T.T @ np.diag(stiffness) @ T
+
+
+def assemble(model) -> Assembly:
+    """Assemble K and M of a stick model (free-free).
+
+    ``model`` has ``node_ids`` (n,), ``node_xyz`` (n, 3) basic positions, ``elements`` (beam
+    elements along +x between node positions ``i`` and ``j``, see :func:`beam_element` for the
+    properties), ``oscillators`` (:class:`~lsqi_prep.samples.vehicle.Oscillator`) and
+    ``links`` (:class:`Link`, node-to-node springs).
+    """
     n_nodes = model.node_ids.size
     n = 6 * n_nodes + 3 * len(model.oscillators)
     K = np.zeros((n, n))
@@ -122,17 +167,31 @@ def assemble(model: StickModel) -> Assembly:
         M[np.ix_(idx, idx)] += me
     pos = {int(g): k for k, g in enumerate(model.node_ids)}
     coords = {
-        int(g): np.array([x, 0.0, 0.0]) for g, x in zip(model.node_ids, model.node_x, strict=True)
+        int(g): np.array([float(x), float(y), float(z)])
+        for g, (x, y, z) in zip(model.node_ids, model.node_xyz, strict=True)
     }
     dofs = [(int(g), c) for g in model.node_ids for c in range(1, 7)]
+    for link in model.links:
+        ga, gb = int(model.node_ids[link.a]), int(model.node_ids[link.b])
+        _spring(
+            K,
+            np.arange(6 * link.a, 6 * link.a + 6),
+            link.point - coords[ga],
+            np.arange(6 * link.b, 6 * link.b + 6),
+            link.point - coords[gb],
+            link.stiffness,
+        )
     for k, o in enumerate(model.oscillators):
         node = pos[o.node_id]
-        r = o.position - coords[o.node_id]
-        # Spring stretch d = u_osc - (u_node + rot_node x r) = [-I, [r]x, I] @ (u, rot, u_osc).
-        T = np.hstack([-np.eye(3), _cross(r), np.eye(3)])
-        idx = np.r_[6 * node : 6 * node + 6, 6 * n_nodes + 3 * k : 6 * n_nodes + 3 * k + 3]
-        K[np.ix_(idx, idx)] += T.T @ np.diag(o.stiffness) @ T
-        osc = idx[6:]
+        osc = np.arange(6 * n_nodes + 3 * k, 6 * n_nodes + 3 * k + 3)
+        _spring(
+            K,
+            np.arange(6 * node, 6 * node + 6),
+            o.position - coords[o.node_id],
+            osc,
+            None,
+            o.stiffness,
+        )
         M[osc, osc] += o.mass
         coords[o.grid_id] = np.asarray(o.position, dtype=float)
         dofs.extend((o.grid_id, c) for c in (1, 2, 3))

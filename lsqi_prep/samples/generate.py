@@ -1,4 +1,7 @@
-"""Generate the sample model set in ``sample_fems/``: mode sets, Nastran-style files, manifests.
+"""Generate the sample model sets in ``sample_fems/``: mode sets, Nastran-style files, manifests.
+
+The two-stage vehicle (:mod:`.vehicle`) is written here, into the directory itself; the
+strap-on booster vehicle (:mod:`.strapon`) by :mod:`.strapon_files`, into ``boosters/``.
 
 Every model is written four ways: lsqi-prep CSV (mass-normalized, ``CSV_DIGITS`` significant
 digits), SOL 103 f06 (NORM=MAX vectors, generalized masses in the eigenvalue table), punch (the
@@ -14,16 +17,17 @@ the committed files.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import textwrap
 from pathlib import Path
 
 import numpy as np
 
-from ..modeset import ModeSet
 from ..readers import csv as csv_format
-from . import fem, nastran, vehicle
+from . import fem, nastran, strapon_files, vehicle
+from .model import CSV_DIGITS, SampleModel, solve
+
+__all__ = ["CSV_DIGITS", "STRAPON_DIR", "SampleModel", "generate", "sample_model"]
 
 #: Flight times of the sample models, s: first stage every 15 s to burnout, then the upper stage.
 TIMES = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 105.0, 120.0, 125.0, 150.0)
@@ -33,10 +37,6 @@ N_MODES = 18
 #: avoid axial and torsion modes, which do not move the centreline laterally: the upper stage's
 #: first axial mode is its 11th elastic mode.
 MANIFEST_MODE_COUNT = 10
-#: Significant digits of the CSV values (eigenvalues and shapes).  The mode sets are rounded to
-#: this before anything is written, so the CSV reads back exactly as ``SampleModel.modeset``;
-#: the f06 and punch files print the same values in 13.6E / 18.6E as Nastran does.
-CSV_DIGITS = 9
 #: The manifests the generator writes: file name -> (vector source, companion eigenvalues).
 MANIFESTS = {
     "manifest.yaml": ("f06", None),
@@ -44,6 +44,8 @@ MANIFESTS = {
     "manifest-punch.yaml": ("pch", "f06"),
 }
 TITLE = "LSQI-PREP SAMPLE LAUNCH VEHICLE"
+#: Where the strap-on booster vehicle goes, under the sample directory.
+STRAPON_DIR = "boosters"
 
 
 def model_name(t: float) -> str:
@@ -60,69 +62,13 @@ def model_label(t: float) -> str:
     return f"first-stage ascent, t = {t:g} s"
 
 
-@dataclasses.dataclass(frozen=True)
-class SampleModel:
-    """One sample model and its eigensolution.
-
-    Attributes
-    ----------
-    name, label : str
-    time : float
-        Flight time, s.
-    stick : vehicle.StickModel
-    assembly : fem.Assembly
-        K, M and the model DOFs (oscillators with translations only).
-    eigenvalues : (n_modes,) float64
-        (rad/s)^2.
-    shapes : (n_model_dof, n_modes) float64
-        Mass-normalized over ``assembly.dofs``.
-    modeset : ModeSet
-        The same modes over 6 components per grid (oscillator rotations exactly 0), eigenvalues
-        and shapes rounded to ``CSV_DIGITS`` significant digits (what every file is written
-        from), ``normalization="mass"``, generalized mass 1, subcase 1, mode ids 1..n.
-    """
-
-    name: str
-    label: str
-    time: float
-    stick: vehicle.StickModel
-    assembly: fem.Assembly
-    eigenvalues: np.ndarray
-    shapes: np.ndarray
-    modeset: ModeSet
-
-
-def round_significant(a: np.ndarray, digits: int = CSV_DIGITS) -> np.ndarray:
-    """``a`` rounded to ``digits`` significant digits (as decimal text would hold it)."""
-    a = np.asarray(a, dtype=np.float64)
-    flat = [float(f"{v:.{digits - 1}e}") for v in a.ravel().tolist()]
-    return np.array(flat, dtype=np.float64).reshape(a.shape)
-
-
 def sample_model(
     t: float, n_modes: int = N_MODES, stick: vehicle.StickModel | None = None
 ) -> SampleModel:
     """Build and solve the sample model at flight time ``t`` (s) (``stick``: a stick model of
     that time other than the nominal one, e.g. a dispersed one)."""
     stick = vehicle.stick_model(t) if stick is None else stick
-    asm = fem.assemble(stick)
-    lam, phi = fem.normal_modes(asm, n_modes)
-    dofs, shapes6 = fem.expand_to_six(asm, phi)
-    pids = np.array(list(dict.fromkeys(dofs[:, 0].tolist())), dtype=np.int64)
-    lam_r = round_significant(lam)
-    ms = ModeSet(
-        point_ids=pids,
-        point_types=np.full(pids.size, "G"),
-        dofs=dofs,
-        shapes=round_significant(shapes6),
-        mode_ids=np.arange(1, n_modes + 1),
-        eigenvalues=lam_r,
-        generalized_mass=np.ones(n_modes),
-        generalized_stiffness=lam_r.copy(),
-        subcase=1,
-        normalization="mass",
-    )
-    return SampleModel(model_name(t), model_label(t), float(t), stick, asm, lam, phi, ms)
+    return solve(stick, n_modes, name=model_name(t), label=model_label(t), time=t)
 
 
 def centreline_share(sm: SampleModel) -> np.ndarray:
@@ -319,12 +265,15 @@ def _readme(models: list[SampleModel], sizes: dict[str, int]) -> str:
 
 
 def generate(directory: str | Path) -> list[Path]:
-    """Write the whole sample set into ``directory`` (created if missing).
+    """Write both sample sets: the two-stage vehicle into ``directory`` (created if missing)
+    and the strap-on booster vehicle into ``directory/boosters``
+    (:func:`lsqi_prep.samples.strapon_files.generate`).
 
     Returns
     -------
     list of Path
-        Every file written, the manifests and README last.
+        Every file written: the two-stage vehicle's (its manifests and README last), then the
+        other's.
     """
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
@@ -366,4 +315,5 @@ def generate(directory: str | Path) -> list[Path]:
     path = d / "README.md"
     path.write_text(_readme(models, sizes), encoding="utf-8")
     written.append(path)
+    written += strapon_files.generate(d / STRAPON_DIR)
     return written

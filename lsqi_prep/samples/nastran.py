@@ -11,8 +11,10 @@ They exist to give the readers realistic input and to let a benchmark generate l
 * punch: ``$TITLE`` .. ``$EIGENVALUE`` blocks per mode, ``G`` lines with T1-T3 and ``-CONT-``
   lines with R1-R3 (E18.6 fields), a card counter in columns 73-80.  LF line ends.  The vectors
   are the ones the f06 prints (same NORM); a punch file carries no generalized masses.
-* bulk data: ``GRID`` cards in the basic frame (CP and CD blank or 0), small-field or
-  large-field (``GRID*`` with a ``*`` continuation line).
+* bulk data: ``GRID`` cards, small-field or large-field (``GRID*`` with a ``*`` continuation
+  line), in the basic frame (CP and CD blank or 0) or in a rectangular frame written as a
+  ``CORD2R`` card (CP and CD that frame; :func:`to_output_frames` expresses a mode set's
+  components in those frames, as Nastran prints them).
 """
 
 from __future__ import annotations
@@ -248,14 +250,22 @@ def _real(x: float, width: int) -> str:
     raise ValueError(f"cannot write {x!r} in {width} characters")
 
 
+def _fields8(name: str, *values: str) -> str:
+    """A small-field card: the name (or a blank continuation) left-aligned in field 1, the
+    values right-aligned in 8-column fields."""
+    return (f"{name:<8s}" + "".join(f"{v:>8s}" for v in values)).rstrip()
+
+
 def write_bdf(
     points_xyz: Mapping[int, Iterable[float]],
     path: str | Path,
     *,
     large_field: Iterable[int] = (),
     comments: Iterable[str] = (),
+    frames: Mapping[int, object] | None = None,
+    grid_frames: Mapping[int, int] | None = None,
 ) -> None:
-    """Write GRID cards (basic frame) as a bulk-data file.
+    """Write GRID cards (and CORD2R cards) as a bulk-data file.
 
     Parameters
     ----------
@@ -267,16 +277,43 @@ def write_bdf(
         the others are small-field (8-column) cards.
     comments : iterable of str
         Lines written as ``$`` comments at the top.
+    frames : mapping of int to lsqi_prep.geometry.Frame, optional
+        Rectangular frames defined in the basic frame, written as CORD2R cards (A the origin,
+        B on the z axis, C in the x-z plane).
+    grid_frames : mapping of int to int, optional
+        Grid id -> frame id: the grid's position is written in that frame (CP) and its
+        displacements are output in it (CD).
     """
     large = {int(g) for g in large_field}
+    frames = dict(frames or {})
+    grid_frames = {int(g): int(c) for g, c in (grid_frames or {}).items()}
     out = [f"$ {c}".rstrip() for c in comments]
     out.append("BEGIN BULK")
+    for cid, fr in frames.items():
+        if fr.kind != "R":
+            raise ValueError(f"frame {cid}: only rectangular frames are written, not {fr.kind!r}")
+        a = fr.origin
+        b = a + fr.rotation[:, 2]
+        c = a + fr.rotation[:, 0]
+        out.append(_fields8("CORD2R", str(int(cid)), "0", *(_real(v, 8) for v in (*a, *b))))
+        out.append(_fields8("", *(_real(v, 8) for v in c)))
     for gid, xyz in points_xyz.items():
-        x, y, z = (float(v) for v in xyz)
         gid = int(gid)
+        cid = grid_frames.get(gid, 0)
+        p = np.asarray([float(v) for v in xyz])
+        if cid:
+            fr = frames[cid]
+            p = fr.rotation.T @ (p - fr.origin)
+        x, y, z = (float(v) for v in p)
         if gid in large:
-            out.append(f"GRID*   {gid:>16d}{0:>16d}{_real(x, 16):>16s}{_real(y, 16):>16s}")
-            out.append(f"*       {_real(z, 16):>16s}{0:>16d}")
+            out.append(f"GRID*   {gid:>16d}{cid:>16d}{_real(x, 16):>16s}{_real(y, 16):>16s}")
+            out.append(f"*       {_real(z, 16):>16s}{cid:>16d}")
+        elif cid:
+            out.append(
+                _fields8(
+                    "GRID", str(gid), str(cid), _real(x, 8), _real(y, 8), _real(z, 8), str(cid)
+                )
+            )
         else:
             out.append(
                 f"GRID    {gid:>8d}{'':8s}{_real(x, 8):>8s}{_real(y, 8):>8s}"
@@ -285,3 +322,19 @@ def write_bdf(
     out.append("ENDDATA")
     with open(path, "w", encoding="ascii", newline="\n") as f:
         f.write("\n".join(out) + "\n")
+
+
+def to_output_frames(modeset: ModeSet, frames: Mapping[int, object], grid_frames) -> ModeSet:
+    """The mode set with each grid's components in its output frame (the inverse of
+    :func:`lsqi_prep.geometry.to_basic` for rectangular frames): ``v_local = R^T v_basic`` for
+    the translations and the rotations of every grid in ``grid_frames``."""
+    shapes = modeset.shapes.copy()
+    row = {(int(p), int(c)): i for i, (p, c) in enumerate(modeset.dofs.tolist())}
+    for gid, cid in grid_frames.items():
+        rot = frames[int(cid)].rotation
+        for first in (1, 4):
+            rows = [row.get((int(gid), c)) for c in range(first, first + 3)]
+            if None in rows:
+                continue
+            shapes[rows] = rot.T @ modeset.shapes[rows]
+    return modeset.replace(shapes=shapes)

@@ -190,7 +190,12 @@ def axial_acceleration(t: float) -> float:
 
 def slosh_parameters(tank: Tank, t: float) -> tuple[float, float, float, float]:
     """``(liquid mass kg, slosh mass kg, slosh circular frequency rad/s, liquid height m)``."""
-    m_liq = propellant_mass(tank, t)
+    return settled_slosh(tank, propellant_mass(tank, t), axial_acceleration(t))
+
+
+def settled_slosh(tank: Tank, m_liq: float, accel: float) -> tuple[float, float, float, float]:
+    """The first slosh mode of ``m_liq`` kg settled in ``tank`` under an axial acceleration
+    ``accel`` (m/s^2): ``(liquid mass, slosh mass, slosh circular frequency, liquid height)``."""
     area = math.pi * tank.radius**2
     h = m_liq / (tank.density * area)
     if h > tank.x1 - tank.x0:
@@ -198,7 +203,7 @@ def slosh_parameters(tank: Tank, t: float) -> tuple[float, float, float, float]:
     xi, r = XI_SLOSH, tank.radius
     th = math.tanh(xi * h / r)
     frac = 2.0 * r * th / (xi * (xi**2 - 1.0) * h)
-    omega = math.sqrt(xi * axial_acceleration(t) * th / r)
+    omega = math.sqrt(xi * accel * th / r)
     return m_liq, frac * m_liq, omega, h
 
 
@@ -252,10 +257,17 @@ class StickModel:
     node_x: np.ndarray
     elements: list
     oscillators: tuple
+    #: Node-to-node springs (none: one beam).
+    links: tuple = ()
 
     @property
     def staged(self) -> bool:
         return is_staged(self.time)
+
+    @property
+    def node_xyz(self) -> np.ndarray:
+        """(n_nodes, 3) basic positions: on the x axis."""
+        return np.column_stack([self.node_x, np.zeros((self.node_x.size, 2))])
 
     def points_xyz(self) -> dict[int, tuple[float, float, float]]:
         """Every grid (centreline then oscillators) with its basic coordinates, m."""
@@ -280,24 +292,48 @@ STATIONS = _stations()
 NODE_IDS = FIRST_NODE_ID + np.arange(STATIONS.size, dtype=np.int64)
 
 
-def _section_at(xm: float) -> Section:
-    for s in SECTIONS:
+def section_at(sections, xm: float) -> Section:
+    """The section of ``sections`` that holds station ``xm`` (m)."""
+    for s in sections:
         if s.x0 <= xm <= s.x1:
             return s
-    raise ValueError(f"station {xm} m is outside the vehicle")
+    raise ValueError(f"station {xm} m is outside the beam")
 
 
-def _liquid_on(x0: float, x1: float, t: float, stages) -> float:
-    """Rigidly attached liquid mass between stations x0 and x1, kg (slosh mass excluded)."""
+def attached_liquid(x0: float, x1: float, settled) -> float:
+    """Rigidly attached liquid mass between stations x0 and x1, kg (slosh masses excluded).
+
+    ``settled``: ``(tank, settled_slosh(...))`` of every tank on the beam."""
     m = 0.0
-    for k in TANKS:
-        if k.stage not in stages:
-            continue
-        m_liq, m_s, _, h = slosh_parameters(k, t)
+    for k, (m_liq, m_s, _, h) in settled:
         lo, hi = k.x0, k.x0 + h
         overlap = max(0.0, min(x1, hi) - max(x0, lo))
         m += (m_liq - m_s) * overlap / h
     return m
+
+
+def section_element(s: Section, x0: float, x1: float, mu_extra: float, i: int, j: int) -> dict:
+    """The properties of a beam element of section ``s`` from station ``x0`` to ``x1`` between
+    node positions ``i`` and ``j`` (see :func:`lsqi_prep.samples.fem.beam_element`):
+    thin-walled at the radius of its midpoint, the section's smeared mass plus ``mu_extra``
+    (kg/m, propellant) per length, torsional inertia from the structure only."""
+    xm, le = 0.5 * (x0 + x1), x1 - x0
+    r = s.r0 + (s.r1 - s.r0) * (xm - s.x0) / s.length
+    a, inertia = 2 * math.pi * r * s.thickness, math.pi * r**3 * s.thickness
+    polar = 2.0 * inertia
+    g = s.modulus / (2.0 * (1.0 + POISSON))
+    mu_s = s.mass / s.length
+    return dict(
+        i=i,
+        j=j,
+        L=le,
+        EA=s.modulus * a,
+        EIz=s.modulus * inertia,
+        EIy=BENDING_ANISOTROPY * s.modulus * inertia,
+        GJ=g * polar,
+        mu=mu_s + mu_extra,
+        ip=mu_s * r**2,
+    )
 
 
 def _node_near(xs: np.ndarray, ids: np.ndarray, x: float) -> int:
@@ -310,29 +346,13 @@ def stick_model(t: float) -> StickModel:
     stages = stages_present(t)
     keep = STATIONS >= SEPARATION_X - 1e-9 if is_staged(t) else np.ones(STATIONS.size, bool)
     xs, ids = STATIONS[keep], NODE_IDS[keep]
+    settled = [(k, slosh_parameters(k, t)) for k in TANKS if k.stage in stages]
     elements = []
     for e in range(xs.size - 1):
         x0, x1 = xs[e], xs[e + 1]
-        xm, le = 0.5 * (x0 + x1), x1 - x0
-        s = _section_at(xm)
-        r = s.r0 + (s.r1 - s.r0) * (xm - s.x0) / s.length
-        a, i = 2 * math.pi * r * s.thickness, math.pi * r**3 * s.thickness
-        j = 2.0 * i
-        g = s.modulus / (2.0 * (1.0 + POISSON))
-        mu_s = s.mass / s.length
-        mu = mu_s + _liquid_on(x0, x1, t, stages) / le
+        s = section_at(SECTIONS, 0.5 * (x0 + x1))
         elements.append(
-            dict(
-                i=e,
-                j=e + 1,
-                L=le,
-                EA=s.modulus * a,
-                EIz=s.modulus * i,
-                EIy=BENDING_ANISOTROPY * s.modulus * i,
-                GJ=g * j,
-                mu=mu,
-                ip=mu_s * r**2,
-            )
+            section_element(s, x0, x1, attached_liquid(x0, x1, settled) / (x1 - x0), e, e + 1)
         )
     osc = []
     for p in POINT_MASSES:
