@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+import yaml
 from click.testing import CliRunner
 
 from lsqi_prep.build import build_table
@@ -39,17 +40,32 @@ def doc(auto):
 def test_json_document(auto, doc):
     _, path = auto
     names = [m.name for m in load_manifest(path).models]
-    assert [m["name"] for m in doc["models"]] == names
-    assert doc["method"] == "dopt" and doc["random_sets"]["count"] == 1000
-    w = doc["worst_cond"]
-    assert w["chosen"] <= w["best_random_set"] and w["chosen"] < w["evenly_spaced"]
-    assert w["chosen"] == pytest.approx(max(m["cond"] for m in doc["models"]))
-    for m in doc["models"]:
-        assert m["sigma_min"] > 0 and m["cond"] >= 1
-    # Coordinates come from the bulk data: the sample models all have geometry.
-    assert all(p["xyz"] is not None and len(p["xyz"]) == 3 for p in doc["points"])
-    k = max(m["modes"] for m in doc["models"])
-    assert doc["rows"] >= np.ceil(1.5 * k)
+    segs = doc["segments"]
+    assert [m["name"] for s in segs for m in s["models"]] == names
+    # The sample set stages once: two segments, the second after the separation.
+    assert len(segs) == 2 and segs[0]["event"] is None
+    ev = segs[1]["event"]
+    assert ev["label"] == "separation" and ev["after"] == segs[1]["models"][0]["name"]
+    assert ev["leaving"] > 0 and not ev["named"]
+    assert doc["random_sets"]["count"] == 1000
+    for s in segs:
+        assert s["method"] == "dopt" and s["share"] == "segment"
+        w = s["worst_cond"]
+        assert w["chosen"] <= w["best_random_set"] and w["chosen"] < w["evenly_spaced"]
+        assert w["chosen"] == pytest.approx(max(m["cond"] for m in s["models"]))
+        for m in s["models"]:
+            assert m["sigma_min"] > 0 and m["cond"] >= 1
+        # Coordinates come from the bulk data: the sample models all have geometry.
+        assert all(p["xyz"] is not None and len(p["xyz"]) == 3 for p in s["points"])
+        k = max(m["modes"] for m in s["models"])
+        assert s["rows"] >= np.ceil(1.5 * k)
+    assert doc["worst_cond"] == pytest.approx(max(s["worst_cond"]["chosen"] for s in segs))
+    # The segment after staging chooses among points its source (the last stack model) has.
+    assert segs[1]["candidates"]["constrained_by"] == [segs[0]["models"][-1]["name"]]
+    assert segs[0]["candidates"]["constrained_by"] == []
+    # One list for every model (the points all of them have) is worse for the stack models.
+    common = doc["common_points_rule"]
+    assert common["worst_cond"] > 10 * doc["worst_cond"]
 
 
 def test_text_output(auto, doc):
@@ -57,12 +73,16 @@ def test_text_output(auto, doc):
     res = _run(path)
     assert res.exit_code == 0, res.output
     out = res.output
-    assert f"chose {len(doc['points'])} points, {doc['rows']} rows" in out
-    for m in doc["models"]:
-        assert f"  {m['name']:<12}" in out
+    for s in doc["segments"]:
+        assert f"segment {s['name']} " in out
+        assert f"chose {len(s['points'])} points, {s['rows']} rows" in out
+        for m in s["models"]:
+            assert f"    {m['name']:<12}" in out
+        first = s["points"][0]
+        assert any(line.split()[:2] == ["1", str(first["id"])] for line in out.splitlines()), first
     assert "best of 1000 random sets" in out and "evenly spaced" in out
-    first = doc["points"][0]
-    assert f"{first['id']:>8}" in out.splitlines()[3]
+    assert "one list for all models instead" in out
+    assert "after separation at" in out
 
 
 def test_options_override_manifest(auto):
@@ -70,32 +90,59 @@ def test_options_override_manifest(auto):
     res = _run(path, "--json", "--method", "qr", "--count", "9", "--random-sets", "20")
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
-    assert d["method"] == "qr" and len(d["points"]) == 9 and d["random_sets"]["count"] == 20
+    assert all(s["method"] == "qr" and len(s["points"]) == 9 for s in d["segments"])
+    assert d["random_sets"]["count"] == 20
+    res = _run(path, "--json", "--share", "all", "--random-sets", "20")
+    (one,) = json.loads(res.output)["segments"]
+    assert one["name"] == "all models" and one["share"] == "all"
+    assert json.loads(res.output)["common_points_rule"] is None
 
 
-def test_id_file_round_trips_into_a_manifest(auto, doc):
+def test_id_files_round_trip_into_a_manifest(auto, doc):
     tmp, path = auto
     ids_path = tmp / "chosen.txt"
     res = _run(path, "-o", ids_path, "--random-sets", "10")
     assert res.exit_code == 0, res.output
-    ids = [p["id"] for p in doc["points"]]
-    assert list(read_id_file(ids_path)) == ids
-    man = load_manifest(sample_manifest(tmp, {"file": str(ids_path)}, "explicit.yaml"))
-    assert list(man.gridpoints.points.ids) == ids
+    # One file per segment, named after it, each read back as that segment's list.
+    segs = doc["segments"]
+    files = [tmp / f"chosen-{s['name']}.txt" for s in segs]
+    for f, s in zip(files, segs, strict=True):
+        assert list(read_id_file(f)) == [p["id"] for p in s["points"]]
+    named = [
+        {"name": f"part{i}", "from": s["models"][0]["name"], "gridpoints": {"file": str(f)}}
+        for i, (f, s) in enumerate(zip(files, segs, strict=True))
+    ]
+    data = yaml.safe_load(path.read_text())
+    data["segments"] = named
+    explicit = tmp / "explicit.yaml"
+    explicit.write_text(yaml.safe_dump(data, sort_keys=False))
+    man = load_manifest(explicit)
     out = tmp / "explicit.h5"
     build_table(man, out)
     tab = load(out)
-    for m in man.models:
-        assert tab.model(m.name).point_ids.tolist() == ids
+    for s in segs:
+        ids = [p["id"] for p in s["points"]]
+        for m in s["models"]:
+            assert tab.model(m["name"]).point_ids.tolist() == ids
+    # The last model before staging carries the rows its target fits on as transfer rows.
+    before, after = segs[0]["models"][-1]["name"], segs[1]["models"][0]["name"]
+    src, dst = tab.model(before), tab.model(after)
+    have = {tuple(r) for r in src.dofs.tolist()} | {tuple(r) for r in src.transfer_dofs.tolist()}
+    assert {tuple(r) for r in dst.dofs.tolist()} <= have
+    assert not {tuple(r) for r in src.transfer_dofs.tolist()} & {
+        tuple(r) for r in src.dofs.tolist()
+    }
+    tab.transition(before, after).apply(np.ones(src.n_modes) * 1e-3, np.zeros(src.n_modes))
 
 
 @pytest.mark.skipif(importlib.util.find_spec("matplotlib") is None, reason="no matplotlib")
-def test_plot(auto):
+def test_plot(auto, doc):
     tmp, path = auto
     png = tmp / "pick.png"
     res = _run(path, "--plot", png, "--random-sets", "10")
     assert res.exit_code == 0, res.output
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for s in doc["segments"]:
+        assert (tmp / f"pick-{s['name']}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_plot_without_matplotlib_exits_2(auto, monkeypatch):
@@ -109,7 +156,7 @@ def test_plot_without_matplotlib_exits_2(auto, monkeypatch):
     res = _run(path, "--plot", tmp / "no.png", "-o", tmp / "no.txt")
     assert res.exit_code == 2
     assert "--plot needs matplotlib" in res.output
-    assert not (tmp / "no.png").exists() and not (tmp / "no.txt").exists()
+    assert not list(tmp.glob("no*"))
 
 
 @pytest.mark.parametrize(
@@ -127,7 +174,7 @@ def test_bad_input_exits_2_with_message_and_no_file(auto, args, message):
     res = _run(path, "-o", out, *args)
     assert res.exit_code == 2, res.output
     assert message in res.output and "Traceback" not in res.output
-    assert not out.exists()
+    assert not list(tmp.glob("bad*"))
 
 
 def test_bad_manifest_exits_2(tmp_path):
@@ -146,7 +193,8 @@ def test_manifest_as_is_picks_from_its_listed_ids():
     res = _run(path, "--json", "--random-sets", "10")
     assert res.exit_code == 0, res.output
     listed = set(load_manifest(path).gridpoints.points.listed())
-    assert {p["id"] for p in json.loads(res.output)["points"]} <= listed
+    for s in json.loads(res.output)["segments"]:
+        assert {p["id"] for p in s["points"]} <= listed
 
 
 def test_runs_as_module_without_traceback(auto):
@@ -161,17 +209,22 @@ def test_runs_as_module_without_traceback(auto):
         text=True,
     )
     assert proc.returncode == 2, proc.stderr
-    assert "lsqi-prep: error: count: 1 points" in proc.stderr and "Traceback" not in proc.stderr
+    assert "lsqi-prep: error: gridpoints (" in proc.stderr and "count: 1 points" in proc.stderr
+    assert "Traceback" not in proc.stderr
 
 
-def test_command_line_candidate_options(auto, doc):
+def test_command_line_candidate_options(auto):
     tmp, path = auto
-    chosen = [p["id"] for p in doc["points"]]
+    res = _run(path, "--json", "--share", "all", "--random-sets", "10")
+    (one,) = json.loads(res.output)["segments"]
+    chosen = [p["id"] for p in one["points"]]
     pool = tmp / "pool.txt"
     pool.write_text("# pool\n" + ", ".join(str(i) for i in sorted(chosen)))
     res = _run(
         path,
         "--json",
+        "--share",
+        "all",
         "--ids-file",
         pool,
         "--count",
@@ -184,11 +237,11 @@ def test_command_line_candidate_options(auto, doc):
         "10",
     )
     assert res.exit_code == 0, res.output
-    d = json.loads(res.output)
+    (d,) = json.loads(res.output)["segments"]
     ids = [p["id"] for p in d["points"]]
     assert d["candidates"]["count"] == len(chosen) - 1
     assert ids[:2] == [chosen[2], chosen[3]] and chosen[1] not in ids and len(ids) == 5
-    xs = [p["xyz"][0] for p in doc["points"]]
+    xs = [p["xyz"][0] for p in one["points"]]
     lo, hi = sorted(xs)[2], max(xs)
     res = _run(
         path,
@@ -201,6 +254,7 @@ def test_command_line_candidate_options(auto, doc):
         "10",
     )
     assert res.exit_code == 0, res.output
-    assert all(lo <= p["xyz"][0] <= hi for p in json.loads(res.output)["points"])
+    for s in json.loads(res.output)["segments"]:
+        assert all(lo <= p["xyz"][0] <= hi for p in s["points"])
     res = _run(path, "--box", "1,0,0,1,0,1")
     assert res.exit_code == 2 and "expected six numbers" in res.output

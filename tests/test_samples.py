@@ -197,9 +197,11 @@ def test_upper_stage_axial_mode_is_just_past_the_selection():
 def test_every_model_in_every_format_under_5_mb():
     names = [generate.model_name(t) for t in generate.TIMES]
     expect = {f"{n}.{ext}" for n in names for ext in ("csv", "f06", "pch", "bdf")}
-    expect |= set(generate.MANIFESTS) | {"README.md"}
+    expect |= set(generate.MANIFESTS) | {"README.md", generate.STRAPON_DIR}
     assert {p.name for p in SAMPLES.iterdir()} == expect
-    assert sum(p.stat().st_size for p in SAMPLES.iterdir()) < 5_000_000
+    assert sum(p.stat().st_size for p in SAMPLES.iterdir() if p.is_file()) < 5_000_000
+    # Both vehicles together stay a few MB.
+    assert sum(p.stat().st_size for p in SAMPLES.rglob("*") if p.is_file()) < 7_000_000
 
 
 @pytest.mark.parametrize(
@@ -278,11 +280,13 @@ def test_csv_reads_back_equal_to_generator_arrays(name):
 @pytest.mark.slow
 def test_generate_is_deterministic_and_matches_committed(fresh):
     d, written = fresh
-    names = sorted(p.name for p in written)
-    assert names == sorted(p.name for p in SAMPLES.iterdir())
+    names = sorted(str(p.relative_to(d)) for p in written)
+    assert names == sorted(str(p.relative_to(SAMPLES)) for p in SAMPLES.rglob("*") if p.is_file())
+    # Both vehicles: the strap-on booster set is in its own directory.
+    assert any(n.startswith(f"{generate.STRAPON_DIR}/") for n in names)
     for p in written:
-        assert p.read_bytes() == (SAMPLES / p.name).read_bytes(), p.name
-    assert sum(p.stat().st_size for p in written) < 5_000_000
+        rel = p.relative_to(d)
+        assert p.read_bytes() == (SAMPLES / rel).read_bytes(), rel
 
 
 def _starts(line: str) -> list[int]:

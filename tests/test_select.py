@@ -277,10 +277,10 @@ def test_candidate_blocks_from_modesets():
     assert blk[0].shape == (2, 2, 5) and blk[1].shape == (2, 2, 4)
     rows = a.dof_index(np.array([[3, 2], [3, 3], [1, 2], [1, 3]]))
     np.testing.assert_array_equal(blk[0].reshape(4, 5), a.shapes[rows])
-    with pytest.raises(SelectionError, match="length_scale"):
-        candidate_blocks([a], [1], components=(2, 3, 5))
-    rot = candidate_blocks([a], [2], components=(2, 6), length_scale=12.5)[0]
+    # Rotational rows are taken as the mode set holds them: scaled by the length scale first.
+    rot = candidate_blocks([a.scale_rotations(12.5)], [2], components=(2, 6))[0]
     np.testing.assert_allclose(rot[0, 1], 12.5 * a.shapes[a.dof_index(np.array([[2, 6]]))[0]])
+    np.testing.assert_array_equal(rot[0, 0], a.shapes[a.dof_index(np.array([[2, 2]]))[0]])
     with pytest.raises(SelectionError, match=r"4\.2"):
         candidate_blocks([a, b], [1, 4])
     with pytest.raises(SelectionError, match="components"):

@@ -37,7 +37,7 @@ def set_factors(model: TableModel) -> None:
         model.checks[name] = f.checks.to_table()
 
 
-def make_model(rng, name, time, k, *, geometry=True, subcase=1) -> TableModel:
+def make_model(rng, name, time, k, *, geometry=True, subcase=1, transfer=False) -> TableModel:
     dofs = np.array([(10, 1), (10, 2), (10, 3), (20, 1), (20, 2), (30, 1), (30, 3)], np.int64)
     m = len(dofs)
     point_ids = np.array([10, 20, 30], np.int64)
@@ -70,6 +70,9 @@ def make_model(rng, name, time, k, *, geometry=True, subcase=1) -> TableModel:
             "geometry_path": "models/vehicle.bdf" if geometry else None,
             "build_info": {"rigid_modes": [1], "rows": int(m)},
         },
+        rigid=(omega == 0).astype(np.uint8),
+        transfer_dofs=np.array([(40, 2), (40, 3)], np.int64) if transfer else None,
+        transfer_shapes=rng.standard_normal((2, k)) if transfer else None,
     )
     set_factors(model)
     return model
@@ -78,7 +81,7 @@ def make_model(rng, name, time, k, *, geometry=True, subcase=1) -> TableModel:
 def make_content(seed=0, **kw) -> TableContent:
     rng = np.random.default_rng(seed)
     models = [
-        make_model(rng, "liftoff", 0.0, 3),
+        make_model(rng, "liftoff", 0.0, 3, transfer=True),
         make_model(rng, "maxq", 62.5, 4, geometry=False, subcase=None),
         make_model(rng, "BECO", 140.25, 2),
     ]
@@ -93,6 +96,7 @@ def make_content(seed=0, **kw) -> TableContent:
         "manifest_text": MANIFEST,
         "tool_version": "0.1.0",
         "created_utc": "2024-05-01T12:00:00Z",
+        "length_scale": 2.5,
     }
     args.update(kw)
     return TableContent(**args)
@@ -171,6 +175,9 @@ def _expected_members(schema, content):
                         continue  # an optional attribute without a value is not written
                     out.add(("attribute", f"{p}@{m.name}"))
                 else:
+                    model = next((x for x in content.models if p.endswith(f"/{x.name}")), None)
+                    if not m.required and model is not None and getattr(model, m.name) is None:
+                        continue  # an optional dataset without a value is not written
                     out.add(("dataset", ("" if p == "/" else p) + "/" + m.name))
     return out
 
@@ -196,6 +203,8 @@ def test_writer_writes_exactly_what_the_schema_lists(written):
     assert expected - found == set(), "in the schema but not written"
     assert ("attribute", "/models/maxq/provenance@subcase") not in found
     assert ("attribute", "/models/liftoff/provenance@subcase") in found
+    assert ("dataset", "/models/liftoff/transfer_shapes") in found
+    assert ("dataset", "/models/maxq/transfer_shapes") not in found
 
 
 def test_model_order_and_values_stored_explicitly(written):
@@ -208,6 +217,9 @@ def test_model_order_and_values_stored_explicitly(written):
         assert f.attrs["format_version"] == b"1.1.0"
         assert f["models/maxq"].attrs["name"] == b"maxq"
         assert f["models/maxq"].attrs["time"] == 62.5
+        assert f.attrs["length_scale"] == 2.5
+        assert f["models/liftoff/rigid"][()].tolist() == [1, 0, 0]
+        assert "transfer_dofs" in f["models/liftoff"] and "transfer_dofs" not in f["models/maxq"]
         assert json.loads(f.attrs["build_parameters"]) == content.build_parameters
         raw = f["provenance/manifest_text"][()].tobytes()
         assert raw == MANIFEST.encode("utf-8")
@@ -247,7 +259,8 @@ def test_numbers_are_little_endian_64_bit_or_bytes(written):
     for where, t in numeric:
         assert t.get_class() in (h5py.h5t.FLOAT, h5py.h5t.INTEGER), where
         assert t.get_order() == h5py.h5t.ORDER_LE or t.get_size() == 1, where
-        assert t.get_size() == (1 if where.endswith("manifest_text") else 8), where
+        one_byte = where.endswith(("manifest_text", "/rigid"))
+        assert t.get_size() == (1 if one_byte else 8), where
 
 
 def test_every_dataset_chunked_with_checksum_and_allowed_filters(written):
@@ -263,7 +276,8 @@ def test_every_dataset_chunked_with_checksum_and_allowed_filters(written):
                 assert set(obj._filters) <= {"gzip", "shuffle", "fletcher32"}, name
 
         f.visititems(visit)
-    assert len(seen) == 3 + 1 + 4 + 3 * (9 + 2 * 6)  # root, provenance, transitions, models
+    # root, provenance, transitions, models (each with rigid flags; one with transfer rows)
+    assert len(seen) == 3 + 1 + 4 + 3 * (10 + 2 * 6) + 2
 
 
 # ---------------------------------------------------------------- versions and unknown members
@@ -568,3 +582,11 @@ def test_rows_are_stored_in_point_component_order(tmp_path):
     np.testing.assert_array_equal(back.shapes, model.shapes[perm])
     np.testing.assert_array_equal(back.velocity["U"], model.velocity["U"][perm])
     assert validate_table(tmp_path / "t.h5") == []
+
+
+def test_validator_checks_rigid_modes_have_zero_omega(written):
+    path, _ = written
+    with h5py.File(path, "a") as f:
+        f["models/liftoff/omega"][0] = 1e-3  # as sqrt of a printed round-off eigenvalue
+    found = {(x.code, x.path) for x in validate_table(path) if x.severity == "error"}
+    assert ("content.rigid", "/models/liftoff/rigid") in found
