@@ -11,7 +11,9 @@ can join (the target's DOFs all in the source), every method, the planned retent
 overrides, and states that hit every solve case, the suite writes the states and the Python
 runtime's answers (``lsqi-prep test vectors 1``, described in ``runtimes/c/tests/lsqi_check.c``),
 and the C runtime must agree to 1e-12 relative.  The sample tables are the sample set's f06 table
-(staging with retention 0.76) and the same set with rigid-body modes kept (columns with s = 0).
+(staging with retention 0.76), the same set with rigid-body modes kept (columns with s = 0), and
+the strap-on booster set (per-segment gridpoints: across a separation the source reads the
+target's rows from its transfer rows).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from lsqi_prep.build import build_table
 from lsqi_prep.errors import LsqiError
 from lsqi_prep.manifest import load_manifest
 from lsqi_prep.table.schema import load_schema
+from lsqi_prep.schema import load_schema
 
 from .test_table import make_content, write_table
 
@@ -111,9 +114,10 @@ def _rigid_manifest(out: Path) -> Path:
 @pytest.fixture(scope="module")
 def tables(tmp_path_factory):
     out = tmp_path_factory.mktemp("c_runtime")
-    paths = {"f06": out / "f06.h5", "rigid": out / "rigid.h5"}
+    paths = {"f06": out / "f06.h5", "rigid": out / "rigid.h5", "boosters": out / "boosters.h5"}
     build_table(load_manifest(SAMPLES / "manifest.yaml"), paths["f06"])
     build_table(load_manifest(_rigid_manifest(out)), paths["rigid"])
+    build_table(load_manifest(SAMPLES / "boosters" / "manifest.yaml"), paths["boosters"])
     return paths
 
 
@@ -133,7 +137,7 @@ def _states(rng, src: runtime.Model, j: int):
 
 
 def _feasible(table: runtime.Table, a: str, b: str) -> bool:
-    have = {tuple(d) for d in table.model(a).dofs.tolist()}
+    have = {tuple(d) for d in runtime.source_dofs(table.model(a))[0].tolist()}
     return all(tuple(d) in have for d in table.model(b).dofs.tolist())
 
 
@@ -275,10 +279,20 @@ def test_the_vectors_cover_every_case(vectors):
     rigid = runtime.load(vectors["rigid"][0])
     assert any(np.any(rigid.model(n).displacement["s"] == 0) for n in rigid.models)
     assert all(np.all(rigid.model(n).velocity["s"] > 0) for n in rigid.models)
+    # The separations of the strap-on set read rows the source holds only as transfer rows.
+    boosters = runtime.load(vectors["boosters"][0])
+    pairs = {(c["from"], c["to"]) for c in vectors["boosters"][2]}
+    across = [
+        (a, b)
+        for a, b in pairs
+        if not {tuple(d) for d in boosters.model(b).dofs.tolist()}
+        <= {tuple(d) for d in boosters.model(a).dofs.tolist()}
+    ]
+    assert ("t100", "t102") in across and ("t200", "t202") in across
 
 
 @pytest.mark.parametrize("build", ["plain", "asan"])
-@pytest.mark.parametrize("name", ["f06", "rigid"])
+@pytest.mark.parametrize("name", ["f06", "rigid", "boosters"])
 def test_c_agrees_with_python_on_the_shared_vectors(vectors, build, name):
     path, vec, cases = vectors[name]
     r = _run(build, "lsqi-check", "vectors", path, vec)

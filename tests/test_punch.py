@@ -567,7 +567,8 @@ def test_punch_cut_at_a_block_boundary_is_refused_against_its_companion(tmp_path
 
     samples = Path(__file__).parents[1] / "sample_fems"
     for f in samples.iterdir():
-        (tmp_path / f.name).write_bytes(f.read_bytes())
+        if f.is_file():
+            (tmp_path / f.name).write_bytes(f.read_bytes())
     lines = (tmp_path / "t015.pch").read_bytes().splitlines(keepends=True)
     titles = [i for i, ln in enumerate(lines) if ln.startswith(b"$TITLE")]
     (tmp_path / "t015.pch").write_bytes(b"".join(lines[: titles[9]]))  # modes 1-9 of 18

@@ -82,6 +82,11 @@ typedef struct {
     int64_t *dofs;    /* m x 2: (point id, component) */
     double *shapes;   /* m x k */
     double *omega;    /* k */
+    /* The rows a transition from this model reads: dofs/shapes, then transfer_dofs/
+     * transfer_shapes (format 1.1; the targets' fit DOFs it does not fit on itself). */
+    int n_src;
+    int64_t *src_dofs; /* n_src x 2 */
+    double *src_shapes; /* n_src x k */
     factor_set displacement, velocity;
 } model;
 
@@ -97,6 +102,8 @@ struct lsqi_table {
 static void free_model(model *md) {
     free(md->name);
     free(md->label);
+    if (md->src_dofs != md->dofs) free(md->src_dofs);
+    if (md->src_shapes != md->shapes) free(md->src_shapes);
     free(md->dofs);
     free(md->shapes);
     free(md->omega);
@@ -388,6 +395,52 @@ static lsqi_status read_factor_set(reader *r, const char *group, long m, long k,
     return read_matrix(r, where, k, k, got, (void **)&f->X);
 }
 
+/*
+ * The optional transfer rows of /models/<name> (format 1.1): where transitions from the model
+ * read its shapes beyond its own fit rows.  src_dofs/src_shapes are the fit rows followed by
+ * them (or the fit rows themselves when the table has none).
+ */
+static lsqi_status read_transfer_rows(reader *r, const char *group, long m, long k, model *md) {
+    char where[320];
+    md->n_src = (int)m;
+    md->src_dofs = md->dofs;
+    md->src_shapes = md->shapes;
+    snprintf(where, sizeof where, "%s/transfer_dofs", group);
+    if (H5Lexists(r->file, where, H5P_DEFAULT) <= 0) return LSQI_OK;
+    long want[2] = {-1, 2}, got[2] = {0, 0};
+    int64_t *tdofs = NULL;
+    double *tshapes = NULL;
+    lsqi_status st = read_dataset(r, where, KIND_I64, 2, want, got, (void **)&tdofs);
+    long t = got[0];
+    if (st == LSQI_OK) {
+        snprintf(where, sizeof where, "%s/transfer_shapes", group);
+        st = read_matrix(r, where, t, k, got, (void **)&tshapes);
+    }
+    int64_t *d = NULL;
+    double *sh = NULL;
+    if (st == LSQI_OK) {
+        d = malloc((size_t)(m + t) * 2 * sizeof *d);
+        sh = malloc((size_t)(m + t) * (size_t)k * sizeof *sh);
+        if (d == NULL || sh == NULL) st = fail(r->err, LSQI_E_MEMORY, "%s: out of memory", r->path);
+    }
+    if (st == LSQI_OK) {
+        memcpy(d, md->dofs, (size_t)m * 2 * sizeof *d);
+        memcpy(d + 2 * m, tdofs, (size_t)t * 2 * sizeof *d);
+        memcpy(sh, md->shapes, (size_t)m * (size_t)k * sizeof *sh);
+        memcpy(sh + (size_t)m * k, tshapes, (size_t)t * (size_t)k * sizeof *sh);
+        md->n_src = (int)(m + t);
+        md->src_dofs = d;
+        md->src_shapes = sh;
+        d = NULL;
+        sh = NULL;
+    }
+    free(d);
+    free(sh);
+    free(tdofs);
+    free(tshapes);
+    return st;
+}
+
 /* Reads /models/<name>: dofs fix m, omega fixes k, and every other member must agree. */
 static lsqi_status read_model(reader *r, model *md) {
     char group[300], where[320];
@@ -414,7 +467,7 @@ static lsqi_status read_model(reader *r, model *md) {
     if ((st = read_factor_set(r, where, m, k, &md->velocity)) != LSQI_OK) return st;
     md->info.n_dofs = (int)m;
     md->info.n_modes = (int)k;
-    return LSQI_OK;
+    return read_transfer_rows(r, group, m, k, md);
 }
 
 /* Three dot-separated decimal integers and nothing else; *major saturates at INT_MAX. */
@@ -681,21 +734,22 @@ static int count_elastic(const factor_set *f, int k) {
     return n;
 }
 
-/* rows[i] = the source row with the target's DOF i; LSQI_E_DOFS names the missing ones. */
+/* rows[i] = the source row (of its fit and transfer rows) with the target's DOF i;
+ * LSQI_E_DOFS names the missing ones. */
 static lsqi_status match_dofs(const model *src, const model *dst, int *rows, lsqi_error *err) {
-    int ms = src->info.n_dofs, md = dst->info.n_dofs, missing = 0;
+    int ms = src->n_src, md = dst->info.n_dofs, missing = 0;
     char list[200] = "";
     size_t used = 0;
     for (int i = 0; i < md; ++i) {
         int64_t p = dst->dofs[2 * i], c = dst->dofs[2 * i + 1];
         rows[i] = -1;
         /* Tables hold DOFs in the same order when the points are shared: try row i first. */
-        if (i < ms && src->dofs[2 * i] == p && src->dofs[2 * i + 1] == c) {
+        if (i < ms && src->src_dofs[2 * i] == p && src->src_dofs[2 * i + 1] == c) {
             rows[i] = i;
             continue;
         }
         for (int j = 0; j < ms; ++j)
-            if (src->dofs[2 * j] == p && src->dofs[2 * j + 1] == c) {
+            if (src->src_dofs[2 * j] == p && src->src_dofs[2 * j + 1] == c) {
                 rows[i] = j;
                 break;
             }
@@ -820,7 +874,8 @@ lsqi_status lsqi_transition_new(const lsqi_table *table, const char *from, const
     double *A = M, *S = M + (size_t)m * kd; /* by columns */
     for (int i = 0; i < m; ++i) {
         for (int j = 0; j < kd; ++j) A[(size_t)j * m + i] = dst->shapes[(size_t)i * kd + j];
-        for (int j = 0; j < ks; ++j) S[(size_t)j * m + i] = src->shapes[(size_t)rows[i] * ks + j];
+        for (int j = 0; j < ks; ++j)
+            S[(size_t)j * m + i] = src->src_shapes[(size_t)rows[i] * ks + j];
     }
     free(rows);
     for (int r = 0; r < kd; ++r)

@@ -104,7 +104,10 @@ typedef struct {
  * Open a table and read what the runtime needs (guide section 0): checks the root attribute
  * `format` (LSQI_FORMAT_NAME) and `format_version` (three dot-separated decimal integers,
  * major LSQI_FORMAT_MAJOR), reads the model index, the planned transitions and, for every
- * model, dofs, shapes, omega and the factors U, c, s, X of both factor sets.  Every dataset it
+ * model, dofs, shapes, omega and the factors U, c, s, X of both factor sets, and the optional
+ * transfer_dofs / transfer_shapes (format 1.1: the rows a transition from the model reads
+ * beyond its own fit rows; a transition's source rows are looked up in dofs, then in
+ * transfer_dofs).  Every dataset it
  * reads must carry the fletcher32 filter (LSQI_E_CHECKSUM names the one that does not) and is
  * read with checksum verification; types and shapes are checked against the format.  Members
  * the runtime does not read are ignored, as the version rule asks.
