@@ -35,7 +35,6 @@ from lsqi_prep.build import build_table
 from lsqi_prep.errors import LsqiError
 from lsqi_prep.manifest import load_manifest
 from lsqi_prep.table.schema import load_schema
-from lsqi_prep.schema import load_schema
 
 from .test_table import make_content, write_table
 

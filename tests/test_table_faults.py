@@ -78,7 +78,8 @@ def _datasets(path) -> list[str]:
 
 def test_a_flip_in_any_chunk_is_refused(table, pristine):
     names = _datasets(table)
-    assert len(names) == 71
+    # 71 members of format 1.0, and 1.1's rigid flags (3 models) and one model's transfer rows.
+    assert len(names) == 76
     # Every member of the format once: the root, provenance and transition datasets and
     # those of one model (the other models' are the same members).
     for name in [n for n in names if not n.startswith("models/") or "/maxq/" in n]:
@@ -125,7 +126,7 @@ def test_a_flip_in_a_chunk_index_is_refused_or_changes_nothing(table, pristine):
     a checksum); a flip in a part HDF5 does not use must leave the content as it was."""
     reference = read_table(table)
     nodes = _structures(pristine, b"TREE")
-    assert len(nodes) == 71  # one node per dataset
+    assert len(nodes) == 76  # one node per dataset
     refused = 0
     # After the 24-byte node header: key 0 (chunk size, filter mask, one offset per dimension
     # and one for the element), child 0's address, key 1; a byte of each field.
@@ -474,6 +475,7 @@ def test_a_large_model_is_checked_on_random_vectors_and_still_refused(tmp_path):
         frequencies_hz=omega / (2 * np.pi),
         generalized_mass=np.ones(k),
         checks={},
+        rigid=(omega == 0).astype(np.uint8),
     )
     set_factors(big)
     content.models[1] = big
