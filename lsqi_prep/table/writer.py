@@ -236,16 +236,38 @@ def _image(content: TableContent, schema: Schema, compress: bool) -> bytes:
 
 
 def _group(f: h5py.File, path: str) -> h5py.Group:
-    """The group at ``path``, created (parents first, as the schema lists them) untimed."""
+    """The group at ``path``, opened or created (parents first, as the schema lists them)
+    untimed.  The caller closes it (``.id.close()``) before it opens the next object."""
     if path in f:
-        return f[path]
+        return h5py.Group(h5py.h5g.open(f.id, path.encode("ascii")))
     parent, name = path.rsplit("/", 1)
     gcpl = h5py.h5p.create(h5py.h5p.GROUP_CREATE)
     gcpl.set_obj_track_times(False)
-    return h5py.Group(h5py.h5g.create(f[parent or "/"].id, name.encode("ascii"), gcpl=gcpl))
+    pid = h5py.h5g.open(f.id, (parent or "/").encode("ascii"))
+    try:
+        return h5py.Group(h5py.h5g.create(pid, name.encode("ascii"), gcpl=gcpl))
+    finally:
+        pid.close()
+
+
+def _attribute(grp: h5py.Group, name: str, arr: np.ndarray) -> None:
+    """Write an attribute through ids closed here, at once (see :func:`_write_all`)."""
+    if arr.shape == ():
+        space = h5py.h5s.create(h5py.h5s.SCALAR)
+    else:
+        space = h5py.h5s.create_simple(arr.shape)
+    aid = h5py.h5a.create(grp.id, name.encode("ascii"), h5py.h5t.py_create(arr.dtype), space)
+    try:
+        aid.write(np.ascontiguousarray(arr))
+    finally:
+        aid.close()
 
 
 def _write_all(f: h5py.File, content: TableContent, schema: Schema, compress: bool) -> None:
+    # Every HDF5 object is closed explicitly before the next one is made.  Where objects are
+    # left to the garbage collector, something else holding a Python reference for a moment
+    # (a profiler sampling stack frames, as Dask workers run) delays a close, and the order in
+    # which objects get file space, hence the bytes of the file, changes.
     src = source_placeholder(schema)
     models = {m.name: m for m in content.models}
     scopes: dict = {}
@@ -254,24 +276,30 @@ def _write_all(f: h5py.File, content: TableContent, schema: Schema, compress: bo
             ctx = models[subst[src]] if src in subst else content
             dims = scopes.setdefault(subst.get(src), {})
             grp = _group(f, path)
-            for m in g.members:
-                value = _writer_value(m, ctx, subst, content)
-                where = member_path(path, m)
-                if value is None or value is MISSING:
-                    if m.required:
-                        field = m.field.format(**subst)
-                        raise TableError(
-                            f"{where}: required, but the content has no value (field {field})"
-                        )
-                    continue
-                arr = _to_array(m, value, where)
-                problem = bind_shape(m.shape, arr.shape, dims, where)
-                if problem:
-                    raise TableError(f"{where}: {problem}")
-                if m.kind == "attribute":
-                    grp.attrs.create(m.name, arr)
-                else:
-                    _create_dataset(grp, m.name, arr, compress, FILL[m.dtype])
+            try:
+                _write_members(grp, g, path, ctx, subst, content, dims, compress)
+            finally:
+                grp.id.close()
+
+
+def _write_members(grp, g, path, ctx, subst, content, dims, compress) -> None:
+    """The members of one schema group instance ``path`` into the open group ``grp``."""
+    for m in g.members:
+        value = _writer_value(m, ctx, subst, content)
+        where = member_path(path, m)
+        if value is None or value is MISSING:
+            if m.required:
+                field = m.field.format(**subst)
+                raise TableError(f"{where}: required, but the content has no value (field {field})")
+            continue
+        arr = _to_array(m, value, where)
+        problem = bind_shape(m.shape, arr.shape, dims, where)
+        if problem:
+            raise TableError(f"{where}: {problem}")
+        if m.kind == "attribute":
+            _attribute(grp, m.name, arr)
+        else:
+            _create_dataset(grp, m.name, arr, compress, FILL[m.dtype])
 
 
 def _writer_value(m: Member, ctx, subst: dict, content: TableContent):
@@ -342,7 +370,7 @@ def _create_dataset(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool,
     else:
         chunks = True  # h5py's choice; it also handles empty datasets
     opts = {"compression": "gzip", "compression_opts": _GZIP_LEVEL, "shuffle": True}
-    grp.create_dataset(
+    ds = grp.create_dataset(
         name,
         data=arr,
         chunks=chunks,
@@ -351,3 +379,4 @@ def _create_dataset(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool,
         track_times=False,
         **(opts if compress else {}),
     )
+    ds.id.close()
