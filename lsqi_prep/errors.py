@@ -45,6 +45,29 @@ class ReadError(LsqiError, ValueError):
         super().__init__(where + message)
 
 
+class PointSetError(ReadError):
+    """The modes of a subcase are printed over different points (no one mode set holds them)."""
+
+
+class FortranFloatError(LsqiError, ValueError):
+    """A field is not a number (the vectorized field parsers of ``readers._fortran``).
+
+    Readers turn it into a :class:`ReadError` naming the file, line and column.
+
+    Attributes
+    ----------
+    index : int
+        Flat (C-order) index of the first offending field.
+    text : str
+        That field's text, blanks stripped.
+    """
+
+    def __init__(self, index: int, text: str):
+        self.index = int(index)
+        self.text = text
+        super().__init__(f"expected a number, found {text!r}")
+
+
 class ManifestError(ReadError):
     """A manifest or configuration file is invalid (unknown key, wrong type, ...)."""
 

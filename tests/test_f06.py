@@ -122,7 +122,7 @@ def test_real_file_read_in_small_blocks_is_the_same(rel, monkeypatch):
     """Blocks that end anywhere (inside pages, between a header and its lines above) read the
     same vectors as whole-file blocks."""
     whole = f06.read_vectors(SHARED / rel)
-    monkeypatch.setattr(f06, "_CHUNK", 3000)
+    monkeypatch.setattr(f06._scan, "_CHUNK", 3000)
     small = f06.read_vectors(SHARED / rel)
     assert len(small) == len(whole)
     for a, b in zip(whole, small, strict=True):

@@ -19,7 +19,7 @@ Public API (kept stable; other readers import it)
 ``parse_field_words(w0, w1) -> (ndarray[float64], ndarray[bool])`` (printed 15-column fields)
 ``parse_e18_words(lead, w0, w1) -> (ndarray[float64], ndarray[bool])`` (punched 18-column
 fields, fast path only)
-``FortranFloatError`` (a ``ValueError`` with ``index`` and ``text`` of the first bad field)
+``FortranFloatError`` (:mod:`lsqi_prep.errors`; ``index`` and ``text`` of the first bad field)
 """
 
 from __future__ import annotations
@@ -28,6 +28,8 @@ import functools
 import re
 
 import numpy as np
+
+from ..errors import FortranFloatError
 
 __all__ = [
     "FortranFloatError",
@@ -49,23 +51,6 @@ _MANT_W = 10.0 ** np.arange(6, -1, -1)
 _POW10 = 10.0 ** np.arange(23)
 
 _SCALAR = re.compile(r"\s*([+-]?(?:\d+\.?\d*|\.\d+))(?:[EeDd]?([+-]\d+)|[EeDd](\d+))?\s*$")
-
-
-class FortranFloatError(ValueError):
-    """A field is not a number.
-
-    Attributes
-    ----------
-    index : int
-        Flat (C-order) index of the first offending field.
-    text : str
-        That field's text, blanks stripped.
-    """
-
-    def __init__(self, index: int, text: str):
-        self.index = int(index)
-        self.text = text
-        super().__init__(f"expected a number, found {text!r}")
 
 
 def parse_float(text: str | bytes) -> float:
