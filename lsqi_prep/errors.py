@@ -49,6 +49,11 @@ class PointSetError(ReadError):
     """The modes of a subcase are printed over different points (no one mode set holds them)."""
 
 
+class BucklingError(ReadError):
+    """The file holds buckling eigenvectors: their eigenvalues are load factors, not omega**2,
+    so they are no mode set for elastic model transitions."""
+
+
 class FortranFloatError(LsqiError, ValueError):
     """A field is not a number (the vectorized field parsers of ``readers._fortran``).
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from lsqi_prep.errors import ReadError
+from lsqi_prep.errors import BucklingError, ReadError
 from lsqi_prep.modeset import file_sha256
 from lsqi_prep.readers import detect_format, f06, formats
 from lsqi_prep.readers._fortran import (
@@ -27,10 +27,19 @@ REAL_F06 = sorted(
 COMPLEX_ONLY = {"models/fsi/fsi.f06"}
 # A hand-edited fixture: point 4 is a scalar point in mode 1 and a grid point in mode 2.
 INCONSISTENT = {"pyNastran/f06/test/tests/test_no_rotations.f06"}
+# SOL 105: the vectors' eigenvalues are load factors (their headers print no CYCLES line).
+BUCKLING = {"models/other/sbuckl2a.f06"}
 
 
 def _expected(rel: str) -> dict:
     return json.loads((SHARED / "expected" / f"{rel}.json").read_text())
+
+
+# Eigenvalue tables and no vectors: refused as a mode set, the tables read whole.
+EIGENVALUE_ONLY = {
+    rel for rel in REAL_F06 if not _expected(rel)["vectors"] and _expected(rel)["eigenvalue_tables"]
+}
+WITH_VECTORS = sorted(set(REAL_F06) - COMPLEX_ONLY - EIGENVALUE_ONLY)
 
 
 def _component_sums(dofs, values):
@@ -64,6 +73,10 @@ def test_real_file_vectors(rel):
         with pytest.raises(ReadError, match=r"line \d+: only complex eigenvectors"):
             f06.read(SHARED / rel)
         return
+    if rel in EIGENVALUE_ONLY:
+        with pytest.raises(ReadError, match=r"no eigenvectors: the file prints eigenvalue tables"):
+            f06.read_vectors(SHARED / rel)
+        return
     vectors = f06.read_vectors(SHARED / rel)
     assert [(v.subcase, v.mode) for v in vectors] == [
         (e["subcase"], e["mode"]) for e in exp["vectors"]
@@ -88,7 +101,17 @@ def test_real_file_modesets(rel):
         ):
             f06.read(path)
         return
-    sets = f06.read(path)
+    if rel in EIGENVALUE_ONLY:
+        with pytest.raises(
+            ReadError,
+            match=r"eigenvalue tables only .*companion eigenvalue source \('eigenvalues:'",
+        ):
+            f06.read(path)
+        return
+    if rel in BUCKLING:
+        with pytest.raises(BucklingError, match=r"buckling eigenvectors .* load factors"):
+            f06.read(path)
+    sets = f06.read(path, buckling=rel in BUCKLING)
     by_key = {(s.subcase, int(m)): (s, j) for s in sets for j, m in enumerate(s.mode_ids)}
     assert len(by_key) == len(exp["vectors"])
     for e in exp["vectors"]:
@@ -117,7 +140,7 @@ def test_real_file_modesets(rel):
         assert s.normalization == want
 
 
-@pytest.mark.parametrize("rel", sorted(set(REAL_F06) - COMPLEX_ONLY))
+@pytest.mark.parametrize("rel", WITH_VECTORS)
 def test_real_file_read_in_small_blocks_is_the_same(rel, monkeypatch):
     """Blocks that end anywhere (inside pages, between a header and its lines above) read the
     same vectors as whole-file blocks."""
@@ -164,7 +187,7 @@ def test_real_file_specifics():
     assert bah.eigenvalues[0] == pytest.approx(-1.939822e-14, rel=1e-6)
     table = f06.read_eigenvalues(SHARED / "pyNastran/bdf/cards/aero/examples/gloads/case4/bah.f06")
     assert table[0].extraction_order[0] == 12 and table[0].generalized_mass[-1] == 0.0
-    buck = f06.read(SHARED / "models/other/sbuckl2a.f06")
+    buck = f06.read(SHARED / "models/other/sbuckl2a.f06", buckling=True)
     assert [s.subcase for s in buck] == [2, 4]
     assert [s.mode_ids.tolist() for s in buck] == [[1, 2], [1, 2]]
     assert buck[0].generalized_mass[0] == pytest.approx(3.067983)
@@ -502,9 +525,29 @@ def test_other_tables_and_complex_vectors_are_ignored():
     assert ms.n_modes == 2 and ms.point_ids.tolist() == [1, 2, 3]
 
 
+END = "1                                        * * * END OF JOB * * *"
+
+
 def test_no_vectors_is_an_error():
-    with pytest.raises(ReadError, match="no real eigenvector table found"):
-        f06.read(_sio("\n".join(_eigtable([(1, "1.000000E+02", "1.000000E+00")]))))
+    with pytest.raises(ReadError, match="no real eigenvector table and no eigenvalue table found"):
+        f06.read(_sio(PAGE.format(n=1) + "\n" + END + "\n"))
+    table = "\n".join([*_eigtable([(1, "1.000000E+02", "1.000000E+00")]), END]) + "\n"
+    with pytest.raises(
+        ReadError, match=r"eigenvalue tables only \(1 table\(s\), 1 row\(s\), from line 5\)"
+    ):
+        f06.read(_sio(table))
+    (t,) = f06.read_eigenvalues(_sio(table))
+    assert t.mode_ids.tolist() == [1] and t.line == 5
+
+
+def test_a_file_ending_inside_the_eigenvalue_table_is_an_error():
+    rows = [(m, f"{m}.000000E+02", "1.000000E+00") for m in (1, 2, 3)]
+    for tail in ("\n", "\n \n\n"):  # ends on the last row, or on blank lines after it
+        with pytest.raises(
+            ReadError,
+            match=r"line 10: the file ends inside the eigenvalue table of line 5 \(after 3 row\(s\)\)",
+        ):
+            f06.read_eigenvalues(_sio("\n".join(_eigtable(rows)) + tail))
 
 
 def test_registered_and_sniffed():

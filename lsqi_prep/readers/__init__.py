@@ -7,8 +7,11 @@ subcase.
 
 Adding a format: write ``readers/<name>.py`` with ``read(source, *, points=None)`` returning a
 list of :class:`~lsqi_prep.modeset.ModeSet`, optionally ``read_eigenvalues(source)`` returning a
-list of :class:`EigenTable`, and call ``register(...)`` at the bottom; add its name to
-``_MODULES``.
+list of :class:`EigenTable` and ``contents(source)`` returning :class:`Contents`, and call
+``register(...)`` at the bottom; add its name to ``_MODULES``.
+
+:func:`contents` says what any input file holds (mode sets, buckling vectors, eigenvalue tables
+only, or bulk data), for ``lsqi-prep inspect``.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import dataclasses
 import importlib
 import io
 import os
+import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -47,6 +51,39 @@ class EigenTable:
 
 
 @dataclasses.dataclass(frozen=True)
+class Contents:
+    """What an input file holds (:func:`contents`).
+
+    Attributes
+    ----------
+    path, format, sha256 : str
+        The file as given, the reader's name (``"bdf"`` for bulk data), the file's digest.
+    kind : str
+        ``"modes"`` (mode sets), ``"buckling"`` (buckling eigenvectors: ``eigenvalues`` are
+        load factors), ``"as-printed"`` (vectors that no one mode set holds, each its own
+        one-mode set), ``"eigenvalues"`` (eigenvalue tables, no vectors: a companion
+        eigenvalue source) or ``"bulk"`` (bulk data: geometry, no modes).
+    sets : tuple of ModeSet
+        The mode sets (one per subcase); empty for ``"eigenvalues"`` and ``"bulk"``.
+    tables : tuple of EigenTable
+        Every eigenvalue table the file prints.
+    note : str
+        What the kind means for the user, in a sentence ("" for plain mode sets).
+    geometry : lsqi_prep.geometry.Geometry or None
+        For ``"bulk"``.
+    """
+
+    path: str
+    format: str
+    kind: str
+    sha256: str
+    sets: tuple = ()
+    tables: tuple = ()
+    note: str = ""
+    geometry: object = None
+
+
+@dataclasses.dataclass(frozen=True)
 class Reader:
     name: str
     extensions: tuple[str, ...]
@@ -55,6 +92,7 @@ class Reader:
     read_contents: Callable[..., tuple] | None = None
     sniff: Callable[[str], bool] | None = None
     description: str = ""
+    contents: Callable[..., Contents] | None = None
 
 
 _REGISTRY: dict[str, Reader] = {}
@@ -68,6 +106,7 @@ def register(
     *,
     read_eigenvalues: Callable[..., list[EigenTable]] | None = None,
     read_contents: Callable[..., tuple] | None = None,
+    contents: Callable[..., Contents] | None = None,
     sniff: Callable[[str], bool] | None = None,
     description: str = "",
 ) -> None:
@@ -84,6 +123,7 @@ def register(
         read_contents,
         sniff,
         description,
+        contents,
     )
 
 
@@ -252,3 +292,67 @@ def read_eigenvalues(source: Source, *, format: str | None = None) -> list[Eigen
             for s in reader.read(source)
         ]
     return reader.read_eigenvalues(source)
+
+
+#: Extensions of Nastran bulk data (geometry), which :func:`contents` recognises.
+BULK_EXTENSIONS = ("bdf", "dat", "blk", "inc", "nas", "bulk", "inp")
+_BULK_CARD = re.compile(
+    r"(?m)^(?:BEGIN +BULK|GRID\*?[ ,\t]|CORD2[RCS]\*?[ ,\t]|GRDSET[ ,\t]|INCLUDE[ \t])",
+    re.IGNORECASE,
+)
+
+
+def contents(source: Source, *, format: str | None = None) -> Contents:
+    """What ``source`` holds: mode sets, buckling vectors, eigenvalue tables only, or bulk data.
+
+    Parameters
+    ----------
+    source : path or text buffer
+    format : str, optional
+        Reader name; detected when omitted.  A file no mode-set reader recognises is taken as
+        bulk data when its extension is one of :data:`BULK_EXTENSIONS` or it holds bulk-data
+        entries (GRID, CORD2x, BEGIN BULK, ...).
+
+    Raises
+    ------
+    ReadError
+        When the file holds none of these, or cannot be read.
+    """
+    try:
+        reader = _reader(source, format)
+    except ReadError:
+        if format is None and _is_bulk(source):
+            return _bulk(source)
+        raise
+    if reader.contents is not None:
+        return reader.contents(source)
+    sets = read_all(source, format=reader.name)
+    prov = sets[0].provenance
+    tables = tuple(reader.read_eigenvalues(source)) if reader.read_eigenvalues else ()
+    return Contents(
+        _name(source), reader.name, "modes", prov.sha256 if prov else "", tuple(sets), tables
+    )
+
+
+def _is_bulk(source: Source) -> bool:
+    if not isinstance(source, io.TextIOBase):
+        path = Path(source)
+        if not path.is_file():
+            return False
+        if path.suffix.lower().lstrip(".") in BULK_EXTENSIONS:
+            return True
+    return _BULK_CARD.search(_head(source)) is not None
+
+
+def _bulk(source: Source) -> Contents:
+    from ..modeset import file_sha256
+    from .bdf import read_geometry
+
+    geo = read_geometry(source)
+    sha = "" if isinstance(source, io.TextIOBase) else file_sha256(source)
+    frames = len(geo.frames) - 1  # the basic frame is always there
+    note = (
+        f"bulk data (geometry): {geo.point_ids.size} grid point(s), {frames} coordinate "
+        "frame(s), no modes; it serves as a model's 'geometry:' in the manifest"
+    )
+    return Contents(_name(source), "bdf", "bulk", sha, note=note, geometry=geo)

@@ -27,8 +27,12 @@ _VEC = re.compile(rb"R E A L   E I G E N V E C T O R   N O \. *(\d+)")
 _CPLX = re.compile(rb"C O M P L E X   E I G E N V E C T O R")
 _EIGTAB = re.compile(rb"R E A L   E I G E N V A L U E S")
 _PTID = re.compile(rb"POINT ID\.")
+_HARM = re.compile(rb"HARMONIC +POINT-ID")  # NASTRAN-95 fluid harmonics under a vector header
 _EIGVAL = re.compile(rb"EIGENVALUE = *(\S+)")
 _SUBCASE = re.compile(rb"\bSUBCASE +(\d+)")
+_TITLE = re.compile(rb"(?:\b[A-Z] ){3,}[A-Z]\b")  # a spaced title: "F O R C E S"
+_VEC_LETTERS = b"REALEIGENVECTORNO"
+_ORPHAN_WALK = 16  # lines walked up from point lines that no header owns
 _ROW = re.compile(rb"^ *(\d+) +(\d+) +(.*?)\s*$")
 
 _COMPONENTS = ("T1", "T2", "T3", "R1", "R2", "R3")
@@ -101,6 +105,85 @@ def _page_context(buf, pos: int) -> tuple[int | None, bytes | None]:
         if line.startswith(b"1") or _looks_like_data(line):
             break
     return subcase, eig
+
+
+def page_lines(buf, pos: int) -> list[bytes]:
+    """The header line at ``pos`` and the lines above it that belong to its header: up to,
+    not including, the page's label line (``0``), a page top (``1``) or a data line, at most
+    :data:`_WINDOW` lines."""
+    start = buf.rfind(b"\n", 0, pos) + 1
+    stop = buf.find(b"\n", pos)
+    out = [bytes(buf[start : len(buf) if stop < 0 else stop]).rstrip(b"\r")]
+    for _ in range(_WINDOW):
+        if start == 0:
+            break
+        prev = buf.rfind(b"\n", 0, start - 1) + 1
+        line = bytes(buf[prev : start - 1]).rstrip(b"\r")
+        start = prev
+        if line[:1] in (b"0", b"1") or _looks_like_data(line):
+            break
+        out.append(line)
+    return out
+
+
+def orphan_error(buf, name: str, pos: int, line: int) -> ReadError | None:
+    """Why the point lines from byte ``pos`` (line ``line``), which no eigenvector header
+    owns, are an error; None when they stand under another table's title.
+
+    Walks up from them to the line after the previous point line or the page top, at most
+    :data:`_ORPHAN_WALK` lines.  The nearest spaced title decides: an eigenvector header (the
+    lines are separated from it by other text), a damaged one (its letters nearly those of
+    ``R E A L   E I G E N V E C T O R   N O .``), or another table's title (no error).  With
+    no title at all, the header line was deleted.
+    """
+    import difflib  # here: only a file with point lines outside the vectors needs it
+
+    start, seen = pos, []
+    for back in range(1, _ORPHAN_WALK + 1):
+        if start == 0:
+            break
+        prev = buf.rfind(b"\n", 0, start - 1) + 1
+        text = bytes(buf[prev : start - 1]).rstrip(b"\r")
+        start = prev
+        if _looks_like_data(text):
+            break
+        if text.strip():
+            seen.append((line - back, text))
+            if text[:1] == b"1":
+                break
+    for k, (ln, text) in enumerate(seen):
+        m = _VEC.search(text)
+        if m is not None:
+            between = [t for _, t in seen[:k] if not _PTID.search(t)]
+            found = between[-1].strip().decode("latin-1")[:60] if between else ""
+            return ReadError(
+                f"point lines under eigenvector {int(m.group(1))}'s header (line {ln}) but "
+                f"separated from it by {found!r}: expected only the column heads ('POINT ID.  "
+                " TYPE   T1 ...') between a header and its point lines",
+                path=name,
+                line=line,
+            )
+        t = _TITLE.search(text)
+        if t is None:
+            continue
+        if _CPLX.search(text):
+            return None  # complex vectors, ignored next to real ones
+        letters = bytes(c for c in text[t.start() :] if 65 <= c <= 90)
+        if difflib.SequenceMatcher(None, _VEC_LETTERS, letters).ratio() >= 0.85:
+            return ReadError(
+                f"point lines under a damaged eigenvector header "
+                f"{text.strip().decode('latin-1')[:70]!r} (line {ln}): expected 'R E A L   E I "
+                "G E N V E C T O R   N O .  n'",
+                path=name,
+                line=line,
+            )
+        return None
+    return ReadError(
+        "point lines under no table title: expected a header such as 'R E A L   E I G E N V "
+        "E C T O R   N O .  n' above them (a deleted or damaged header line?)",
+        path=name,
+        line=line,
+    )
 
 
 def _looks_like_data(line: bytes) -> bool:
@@ -236,6 +319,10 @@ class _Scan:
         self.last_other_line = -1  # ... of the last line of other text
         self.line0 = 0
         self.eig_cache: dict = {}
+        self.columns: list[tuple] = []  # per block: global lines of POINT ID. / HARMONIC heads
+        self.orphans: list[tuple[int, int]] = []  # (pos, line) of point lines owned by no header
+        self.prev_data = False  # whether the last line of the previous block is a data line
+        self.last_line: tuple[int, bool] = (0, False)  # (line, is data) of the last non-blank
 
     def run(self):
         buf, n = self.buf, len(self.buf)
@@ -256,6 +343,10 @@ class _Scan:
         ]
         self.h_pos, self.h_line, self.h_mode, self.h_sub = (x.astype(np.int64) for x in h[:4])
         self.h_eig = h[4].astype(np.float64)
+        cols = (
+            [np.concatenate([b[i] for b in self.columns]) for i in (0, 1)] if self.columns else []
+        )
+        self.ptid_lines, self.harm_lines = cols or (np.empty(0, np.int64),) * 2
         return self
 
     def _eigenvalue(self, text: bytes, line: int) -> float:
@@ -321,6 +412,7 @@ class _Scan:
         vec = _hits(_VEC, text, 1)
         hdr_l = lines_of(vec[0])
         ptid_l = lines_of(_hits(_PTID, text))
+        harm_l = lines_of(_hits(_HARM, text))
         tabs = _hits(_EIGTAB, text)
         if tabs.size:
             self.eigtab += zip(
@@ -360,6 +452,22 @@ class _Scan:
             self.last_header_line = g0 + int(hdr_l[-1])
         if other_l.size:
             self.last_other_line = g0 + int(other_l[-1])
+        self.columns.append((g0 + ptid_l, g0 + harm_l))
+        # Point lines that no header owns, by run: the first line of each, for the check
+        # that they belong to another table (:func:`orphan_error`).
+        after_data = np.empty(nlines, dtype=bool)
+        after_data[0] = self.prev_data
+        after_data[1:] = is_data[:-1]
+        lone = data_l[~owned]
+        lone = lone[~after_data[lone]]
+        if lone.size:
+            self.orphans += zip(
+                (pos + starts[lone]).tolist(), (g0 + lone + 1).tolist(), strict=True
+            )
+        self.prev_data = bool(is_data[-1])
+        shown = np.flatnonzero(nonblank | is_data)
+        if shown.size:
+            self.last_line = (g0 + int(shown[-1]) + 1, bool(is_data[shown[-1]]))
         self.line0 += nlines
         self.n_headers += nh
 

@@ -1,17 +1,41 @@
-"""The real eigenvalue tables of an f06: parsed, pages joined, matched to the vectors."""
+"""The real eigenvalue tables of an f06: parsed, pages joined, matched to the vectors.
+
+A table is the title ``R E A L   E I G E N V A L U E S``, a head, and one row per root:
+
+- the head may hold a subtitle in parentheses (``(BEFORE AUGMENTATION OF RESIDUAL VECTORS)``,
+  MYSTRAN's ``(subcase 1 buckling load factors)``), the two lines of column heads, blank lines
+  between them and the rows (NASTRAN-95) and a NASTRAN-95 information-message box of ``*``;
+- a row is the mode number, the extraction order and five numbers (eigenvalue, radians,
+  cycles, generalized mass and stiffness) or, in MYSTRAN's buckling table, the eigenvalue
+  alone; MYSTRAN flags a negative eigenvalue with a ``*`` after it;
+- the rows end at the first other line: a page top (``1`` in column 1), a blank line, text.
+
+A table continues over pages: the next title, with no eigenvector header between, continues it
+when its first mode follows the last one and its page carries the same SUBCASE label.  A file
+that ends on a table row ends inside the table (Nastran always prints more after one), which
+is an error: the rest of the table is lost.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 
 from ...errors import FortranFloatError, ReadError
 from .. import EigenTable
 from .._fortran import parse_float
-from ._scan import _EIGTAB, _ROW, _VEC, _line_of, _lines_after, _page_context
+from ._scan import _EIGTAB, _VEC, _line_of, _lines_after, _page_context
+
+__all__ = ["F06EigenTable", "match_table", "parse_tables", "to_eigentable"]
 
 _EIG_RTOL = 1e-5  # header and table print the same 7 digits; this allows for rounding
+_ROW = re.compile(rb"^ *(\d+) +(\d+) +(.*?)\s*$")
+_HEAD_WORDS = (b"MODE", b"ORDER", b"NO.", b"NUMBER", b"EXTRACTION", b"MASS", b"FREQUENCY")
+_HEAD_LINES = 40  # at most this many lines between a title and its first row
+_SHOWN = re.compile(rb"\S")
+_FIELDS = ("eigenvalue", "radians", "cycles", "generalized mass", "generalized stiffness")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -22,25 +46,75 @@ class F06EigenTable(EigenTable):
     ----------
     extraction_order : (n,) int64
     radians : (n,) float64
-        Circular frequency, rad/s.
+        Circular frequency, rad/s (NaN where the table prints none).
     cycles : (n,) float64
-        Frequency, Hz.
+        Frequency, Hz (NaN where the table prints none).
     line : int
-        Line of the table's first header in the file.
+        Line of the table's first title in the file.
+    subtitle : str or None
+        The subtitle printed under the title, e.g. ``"BEFORE AUGMENTATION OF RESIDUAL
+        VECTORS"``.
+    buckling : bool
+        The table lists buckling load factors (MYSTRAN's buckling table), not omega**2.
     """
 
     extraction_order: np.ndarray | None = None
     radians: np.ndarray | None = None
     cycles: np.ndarray | None = None
     line: int | None = None
+    subtitle: str | None = None
+    buckling: bool = False
 
 
-def _parse_tables(buf, name: str, hits=None, vec_pos=None, vec_subcase=None) -> list[dict]:
+def _is_head(text: bytes) -> bool:
+    """A line of a table head: blank, a subtitle, column heads or a message box."""
+    s = text[1:].strip()
+    return (
+        not s
+        or (s[:1] == b"(" and s[-1:] == b")")
+        or any(w in s for w in _HEAD_WORDS)
+        or s[:1] == b"*"
+        or (text[:1] == b"+" and s[-1:] == b"*")
+    )
+
+
+def _row_values(mr: re.Match, name: str, lineno: int) -> tuple:
+    fields = mr.group(3).split()
+    if len(fields) not in (1, 5):
+        raise ReadError(
+            "eigenvalue table row: expected 7 fields (mode, extraction order, eigenvalue, "
+            "radians, cycles, generalized mass, generalized stiffness), found "
+            f"{len(fields) + 2}: {mr.group(0).decode('latin-1').strip()!r}",
+            path=name,
+            line=lineno,
+        )
+    if fields[0][-1:] == b"*":  # MYSTRAN: a negative eigenvalue, flagged
+        fields[0] = fields[0][:-1]
+    vals = []
+    for label, f in zip(_FIELDS, fields, strict=False):
+        try:
+            vals.append(parse_float(f))
+        except FortranFloatError:
+            raise ReadError(
+                f"eigenvalue table, {label}: expected a number, found {f.decode('latin-1')!r}",
+                path=name,
+                line=lineno,
+            ) from None
+    vals += [np.nan] * (5 - len(vals))
+    return (int(mr.group(1)), int(mr.group(2)), *vals)
+
+
+def parse_tables(buf, name: str, hits=None, vec_pos=None, vec_subcase=None) -> list[dict]:
     """Every real eigenvalue table, continuation pages merged, in file order.
 
-    ``hits`` are the ``(byte offset, line)`` of the table headers when already known (the
+    ``hits`` are the ``(byte offset, line)`` of the table titles when already known (the
     eigenvector scan finds them), ``vec_pos`` the sorted byte offsets of the eigenvector
     headers and ``vec_subcase`` their subcases; without them the buffer is searched.
+
+    Each table is a dict: ``label`` (the SUBCASE on its page), ``subcase`` (the label or, for
+    an unlabelled table, that of the vectors printed after it), ``line``, ``pos``,
+    ``subtitle``, ``buckling`` and ``rows`` (mode, order, eigenvalue, radians, cycles,
+    generalized mass, generalized stiffness).
     """
     if hits is None:
         cache = [0, 1]
@@ -60,55 +134,41 @@ def _parse_tables(buf, name: str, hits=None, vec_pos=None, vec_subcase=None) -> 
         cache = [buf.rfind(b"\n", 0, hpos) + 1, hline]
         m = _EIGTAB.match(buf, hpos)
         subcase, _ = _page_context(buf, m.start())
-        rows, last_pos, stop = [], m.end(), None
-        heads = 0
-        for start, text in _lines_after(buf, m.start()):
+        rows, last_pos, ended, subtitle = [], m.end(), False, None
+        for k, (start, text) in enumerate(_lines_after(buf, m.start())):
             last_pos = start
             mr = _ROW.match(text)
-            if mr is None:
-                if heads < 2 and (b"MODE" in text or b"ORDER" in text or b"NO." in text):
-                    heads += 1
-                    continue
-                stop = (start, text)
-                break
-            rows.append((start, mr))
+            if mr is not None:
+                rows.append((start, mr))
+                continue
+            if not rows and k < _HEAD_LINES and _is_head(text):
+                s = text[1:].strip()
+                if subtitle is None and s[:1] == b"(" and s[-1:] == b")":
+                    subtitle = s[1:-1].strip().decode("latin-1")
+                continue
+            ended = text.strip() != b"" or _SHOWN.search(buf, start) is not None
+            break
         if not rows:
-            if stop is None:
-                raise ReadError(
-                    "eigenvalue table: expected rows after the header, found end of file "
-                    "(the file is truncated)",
-                    path=name,
-                    line=hline,
-                )
-            continue  # a header with no roots
-        parsed = []
-        for start, mr in rows:
-            lineno = _line_of(buf, start, cache)
-            fields = mr.group(3).split()
-            if len(fields) != 5:
-                raise ReadError(
-                    "eigenvalue table row: expected 7 fields (mode, extraction order, "
-                    "eigenvalue, radians, cycles, generalized mass, generalized stiffness), "
-                    f"found {len(fields) + 2}: {mr.group(0).decode('latin-1').strip()!r}",
-                    path=name,
-                    line=lineno,
-                )
-            vals = []
-            for label, f in zip(
-                ("eigenvalue", "radians", "cycles", "generalized mass", "generalized stiffness"),
-                fields,
-                strict=True,
-            ):
-                try:
-                    vals.append(parse_float(f))
-                except FortranFloatError:
-                    raise ReadError(
-                        f"eigenvalue table, {label}: expected a number, found "
-                        f"{f.decode('latin-1')!r}",
-                        path=name,
-                        line=lineno,
-                    ) from None
-            parsed.append((int(mr.group(1)), int(mr.group(2)), *vals))
+            continue  # a title with no roots under it
+        if not ended:
+            raise ReadError(
+                f"the file ends inside the eigenvalue table of line {hline} (after "
+                f"{len(rows)} row(s)): expected more of the listing after it (a truncated "
+                "file?)",
+                path=name,
+                line=_line_of(buf, rows[-1][0], cache),
+            )
+        parsed = [_row_values(mr, name, _line_of(buf, start, cache)) for start, mr in rows]
+        short = [len(mr.group(3).split()) == 1 for _, mr in rows]
+        if any(short) and not all(short):
+            lineno = _line_of(buf, rows[short.index(not short[0])][0], cache)
+            raise ReadError(
+                "eigenvalue table row: expected the same columns as the rows above it, found "
+                f"{'1' if not short[0] else '5'} number(s) after the extraction order",
+                path=name,
+                line=lineno,
+            )
+        buckling = all(short) or (subtitle is not None and "BUCKLING" in subtitle.upper())
         first_mode = parsed[0][0]
         cont = (
             tables
@@ -120,7 +180,16 @@ def _parse_tables(buf, name: str, hits=None, vec_pos=None, vec_subcase=None) -> 
         if cont:
             tables[-1]["rows"].extend(parsed)
         else:
-            tables.append({"label": subcase, "line": hline, "pos": m.start(), "rows": parsed})
+            tables.append(
+                {
+                    "label": subcase,
+                    "line": hline,
+                    "pos": m.start(),
+                    "rows": parsed,
+                    "subtitle": subtitle,
+                    "buckling": buckling,
+                }
+            )
         prev_end = last_pos
     # A table printed without a SUBCASE label belongs to the vectors that follow it.
     for i, t in enumerate(tables):
@@ -133,7 +202,7 @@ def _parse_tables(buf, name: str, hits=None, vec_pos=None, vec_subcase=None) -> 
     return tables
 
 
-def _to_eigentable(t: dict) -> F06EigenTable:
+def to_eigentable(t: dict) -> F06EigenTable:
     r = np.array([row[2:] for row in t["rows"]], dtype=np.float64).reshape(-1, 5)
     return F06EigenTable(
         subcase=t["subcase"],
@@ -145,32 +214,65 @@ def _to_eigentable(t: dict) -> F06EigenTable:
         radians=r[:, 1],
         cycles=r[:, 2],
         line=t["line"],
+        subtitle=t["subtitle"],
+        buckling=t["buckling"],
     )
 
 
-def _match_table(tables, subcase, mode_ids, eigs, first_pos):
-    """The eigenvalue table listing every mode of the vectors with the same eigenvalues.
+def _agree(table_eigs: np.ndarray, eigs: np.ndarray) -> np.ndarray:
+    """Per mode: the table's eigenvalue is the vector's, to print precision (NaN: unknown)."""
+    scale = max(np.abs(table_eigs).max(initial=0.0), 1e-300)
+    known = ~np.isnan(eigs)
+    close = np.isclose(table_eigs, eigs, rtol=_EIG_RTOL, atol=1e-12 * scale)
+    return close | ~known
 
-    Among several, one labelled with the subcase is preferred, then the last printed before the
-    vectors (e.g. after residual-vector augmentation), then the first after them.
+
+def match_table(tables, subcase, mode_ids, eigs, first_pos, name, vectors=()):
+    """The eigenvalue table of a subcase's vectors: ``(table or None, error or None)``.
+
+    The table must list every mode with the vectors' eigenvalues (where the vectors print
+    one).  Among several, one labelled with the subcase is preferred, then an unlabelled one,
+    then one labelled with another subcase (a superelement run prints its residual modes'
+    table once, under the residual's subcase, and their vectors again under each
+    superelement's); then the last printed before the vectors (e.g. after residual-vector
+    augmentation), then the first after them.
+
+    When none lists them all, but a table of the subcase lists most of them as the vectors
+    print them, the file disagrees with itself (a damaged mode number or eigenvalue, or lost
+    rows): the error names the first mode that differs.  ``vectors`` are the vectors' records
+    (``mode``, ``line``), for that message.
     """
-    best = None
+    best, near = None, None
+    mode_list = mode_ids.tolist()
+    all_known = not np.isnan(eigs).any()
     for t in tables:
-        if t["subcase"] not in (subcase, None):
-            continue
+        tier = 2 if t["subcase"] == subcase else 1 if t["subcase"] is None else 0
+        if tier == 0 and not all_known:
+            continue  # only eigenvalues can tie a vector to another subcase's table
         rows = {r[0]: r for r in t["rows"]}
-        if not all(m in rows for m in mode_ids.tolist()):
-            continue
-        te = np.array([rows[m][2] for m in mode_ids.tolist()])
-        known = ~np.isnan(eigs)
-        scale = max(np.abs(te).max(initial=0.0), 1e-300)
-        if not np.allclose(te[known], eigs[known], rtol=_EIG_RTOL, atol=1e-12 * scale):
-            continue
-        rank = (
-            t["subcase"] == subcase,
-            t["pos"] < first_pos,
-            t["pos"] if t["pos"] < first_pos else -t["pos"],
-        )
-        if best is None or rank > best[0]:
-            best = (rank, t)
-    return None if best is None else best[1]
+        listed = np.array([m in rows for m in mode_list], dtype=bool)
+        te = np.array([rows[m][2] if m in rows else np.nan for m in mode_list])
+        ok = listed & _agree(np.where(listed, te, 0.0), eigs)
+        if ok.all():
+            before = t["pos"] < first_pos
+            rank = (tier, before, t["pos"] if before else -t["pos"])
+            if best is None or rank > best[0]:
+                best = (rank, t)
+        elif tier > 0 and 2 * int(ok.sum()) >= ok.size and (near is None or ok.sum() > near[0]):
+            near = (int(ok.sum()), t, int(np.argmin(ok)), te)
+    if best is not None:
+        return best[1], None
+    if near is None:
+        return None, None
+    _, t, j, te = near
+    line = vectors[j]["line"] if vectors else None
+    mode = mode_list[j]
+    found = f"lists no mode {mode}" if np.isnan(te[j]) else f"lists mode {mode} at {te[j]:.6E}"
+    printed = "" if np.isnan(eigs[j]) else f"EIGENVALUE = {eigs[j]:.6E} on its page, but "
+    return None, ReadError(
+        f"eigenvector {mode}: {printed}the eigenvalue table of line {t['line']} (which agrees "
+        f"with the other vectors) {found}; expected every vector in its table (a damaged mode "
+        "number or eigenvalue?)",
+        path=name,
+        line=line,
+    )

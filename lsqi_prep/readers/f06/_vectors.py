@@ -1,4 +1,29 @@
-"""Vector assembly of the f06 reader: headers joined into vectors, vectors into mode sets."""
+"""Vector assembly of the f06 reader: headers into vectors, vectors into mode sets.
+
+Pages and chunks
+----------------
+Consecutive headers of one (subcase, mode) are the pages of one *chunk*.  A mode printed again
+later is a further chunk of the same vector (MSC flutter runs print every vector over the
+structural grids, then again, same mode number, over the aerodynamic grids): chunks are
+joined, and a point printed in two of them must carry the same values in both.  A header whose
+column heads are NASTRAN-95's ``HARMONIC   POINT-ID`` (fluid harmonics, printed after the
+scalar-point table of the same vector) is not part of the vector.
+
+What is refused
+---------------
+Every way the printed tables can contradict themselves is an error naming the line: point
+lines that no header owns and that stand under no other table's title (a deleted or damaged
+header line), a header with no point lines, pages or chunks of one vector with different
+eigenvalues, a point printed twice with different values, modes of one subcase over different
+points (:class:`~lsqi_prep.errors.PointSetError`), vectors with and without a SUBCASE label in
+one file, a vector whose eigenvalue disagrees with the table that lists the others, and a file
+that ends inside the vectors while the eigenvalue table lists further modes with generalized
+masses.  Buckling eigenvectors (their headers print no ``CYCLES =``, NASTRAN-95's no ``CYCLIC
+FREQUENCY``; their eigenvalues are load factors) are not a mode set for transitions
+(:class:`~lsqi_prep.errors.BucklingError`) unless asked for.  A generalized mass printed as
+0.0 for a mode that has a vector (NASTRAN-95 buckling runs) is taken as not given (NaN), never
+as a mass.
+"""
 
 from __future__ import annotations
 
@@ -6,26 +31,77 @@ import dataclasses
 
 import numpy as np
 
-from ...errors import PointSetError, ReadError
+from ...errors import BucklingError, PointSetError, ReadError, listed
 from ...modeset import ModeSet, Provenance
-from ._scan import _BAND, _G, _NONE, _PTID, _TYPE_INDEX, _TYPE_NAMES, _lines_after, _Scan
-from ._tables import _match_table
+from ._scan import (
+    _BAND,
+    _G,
+    _NONE,
+    _PTID,
+    _TYPE_INDEX,
+    _TYPE_NAMES,
+    _lines_after,
+    _Scan,
+    orphan_error,
+    page_lines,
+)
+from ._tables import match_table
 
 
-def _vectors(scan: _Scan) -> list[dict]:
-    """Headers merged into vectors: consecutive headers of one (subcase, mode) are pages."""
+def _harmonic(scan: _Scan) -> np.ndarray:
+    """Per header: its column heads are a HARMONIC table's (the next column-head line after it,
+    before the next header, is ``HARMONIC   POINT-ID``, not ``POINT ID.``)."""
+    hl = scan.h_line - 1
+    if not hl.size or not scan.harm_lines.size:
+        return np.zeros(hl.size, dtype=bool)
+    cols = np.concatenate((scan.ptid_lines, scan.harm_lines))
+    is_harm = np.concatenate(
+        (np.zeros(scan.ptid_lines.size, bool), np.ones(scan.harm_lines.size, bool))
+    )
+    order = np.argsort(cols, kind="stable")
+    cols, is_harm = cols[order], is_harm[order]
+    i = np.searchsorted(cols, hl, side="right")
+    nxt = np.append(hl[1:], np.iinfo(np.int64).max)
+    has = i < cols.size
+    i = np.minimum(i, cols.size - 1)
+    return has & is_harm[i] & (cols[i] < nxt)
+
+
+def _buckling(buf, pos: int) -> bool:
+    """Whether the header at ``pos`` is a buckling one: normal modes print ``CYCLES =`` on the
+    header line (MSC, NX) or ``(CYCLIC FREQUENCY = ...)`` on the EIGENVALUE line above
+    (NASTRAN-95); buckling runs print only the eigenvalue (a load factor)."""
+    lines = page_lines(buf, pos)
+    return not any(b"CYCLES" in t or b"CYCLIC FREQUENCY" in t for t in lines)
+
+
+def join_headers(scan: _Scan) -> tuple[list[dict], list[dict]]:
+    """Headers into chunks (runs of pages) and chunks into vectors, with their checks.
+
+    Returns ``(chunks, vectors)``: per chunk ``subcase, mode, eigenvalue, line, pos, pages``;
+    per vector the same of its first chunk, ``chunks`` (their indices) and ``buckling``.
+    Sets ``scan.hdr2vec`` (the chunk of each header, -1 for a harmonic one).
+    """
     n = scan.h_pos.size
     counts = np.zeros(n, dtype=np.int64)
     for own, cnt in scan.counts:
         counts[own] += cnt
     sub, mode, eig, line = scan.h_sub, scan.h_mode, scan.h_eig, scan.h_line
-    new = np.ones(n, dtype=bool)
-    new[1:] = (sub[1:] != sub[:-1]) | (mode[1:] != mode[:-1])
-    vid = np.cumsum(new) - 1
-    fh = np.flatnonzero(new)
-    fe = eig[fh][vid]
-    errors = []  # (header index, error): the first in the file is raised
-    empty = np.flatnonzero(counts == 0)
+    errors: list[tuple[int, ReadError]] = []  # (line, error): the first in the file is raised
+    for pos, ln in scan.orphans:
+        err = orphan_error(scan.buf, scan.name, pos, ln)
+        if err is not None:
+            errors.append((ln, err))
+            break
+    live = np.flatnonzero(~_harmonic(scan))
+    new = np.ones(live.size, dtype=bool)
+    new[1:] = (sub[live][1:] != sub[live][:-1]) | (mode[live][1:] != mode[live][:-1])
+    cid = np.cumsum(new) - 1
+    hdr2chunk = np.full(n, -1, dtype=np.int64)
+    hdr2chunk[live] = cid
+    fh = live[new]  # the first header of each chunk
+    fe = eig[fh][cid]  # ... and its eigenvalue, per live header
+    empty = live[counts[live] == 0]
     if empty.size:
         i = int(empty[0])
         nxt = next(
@@ -39,7 +115,7 @@ def _vectors(scan: _Scan) -> list[dict]:
         found = "end of file" if nxt is None else repr(nxt.strip().decode("latin-1")[:60])
         errors.append(
             (
-                i,
+                int(line[i]),
                 ReadError(
                     f"eigenvector {mode[i]}: expected point lines after the header, found {found} "
                     "(a truncated table?)",
@@ -48,57 +124,82 @@ def _vectors(scan: _Scan) -> list[dict]:
                 ),
             )
         )
-    bad = np.flatnonzero(~np.isnan(eig) & ~np.isnan(fe) & (eig != fe))
+    e_live = eig[live]
+    bad = np.flatnonzero(~np.isnan(e_live) & ~np.isnan(fe) & (e_live != fe))
     if bad.size:
-        i = int(bad[0])
-        first = int(fh[vid[i]])
+        i = int(live[bad[0]])
+        first = int(fh[cid[bad[0]]])
         errors.append(
             (
-                i,
+                int(line[i]),
                 ReadError(
                     f"eigenvector {mode[i]}: page header gives EIGENVALUE = {float(eig[i])!r}, "
-                    f"expected {float(fe[i])!r} as on line {line[first]}",
+                    f"expected {float(eig[first])!r} as on line {line[first]}",
                     path=scan.name,
                     line=int(line[i]),
                 ),
             )
         )
-    vecs: list[dict] = []
+    chunks: list[dict] = []
+    vectors: list[dict] = []
     seen: dict = {}
-    pages = np.diff(np.append(fh, n))
+    pages = np.diff(np.append(np.flatnonzero(new), live.size))
     for k, i in enumerate(fh.tolist()):
         sc = None if sub[i] == _NONE else int(sub[i])
+        ev = None if np.isnan(eig[i]) else float(eig[i])
+        chunk = {
+            "subcase": sc,
+            "mode": int(mode[i]),
+            "eigenvalue": ev,
+            "line": int(line[i]),
+            "pos": int(scan.h_pos[i]),
+            "pages": int(pages[k]),
+        }
+        chunks.append(chunk)
         key = (sc, int(mode[i]))
         if key in seen:
-            label = "" if sc is None else f"subcase {sc}, "
-            errors.append(
-                (
-                    i,
-                    ReadError(
-                        f"{label}eigenvector {mode[i]}: printed a second time (first on line "
-                        f"{vecs[seen[key]]['line']}); expected each mode once per subcase",
-                        path=scan.name,
-                        line=int(line[i]),
-                    ),
+            vec = vectors[seen[key]]
+            if ev != vec["eigenvalue"]:
+                errors.append(
+                    (
+                        chunk["line"],
+                        ReadError(
+                            f"{_which(chunk)}: printed again with EIGENVALUE = {ev!r}, expected "
+                            f"{vec['eigenvalue']!r} as on line {vec['line']} (one mode printed "
+                            "in parts has one eigenvalue)",
+                            path=scan.name,
+                            line=chunk["line"],
+                        ),
+                    )
                 )
+            vec["chunks"].append(k)
+            continue
+        seen[key] = len(vectors)
+        vectors.append({**chunk, "chunks": [k], "buckling": _buckling(scan.buf, chunk["pos"])})
+    labelled = [v["subcase"] is not None for v in vectors]
+    if any(labelled) and not all(labelled):
+        odd = vectors[labelled.index(not labelled[0])]
+        ref = vectors[0]
+        if odd["subcase"] is None:
+            what = f"eigenvector {odd['mode']} has no SUBCASE label on its page"
+        else:
+            what = f"{_which(odd)} has a SUBCASE label"
+        errors.append(
+            (
+                odd["line"],
+                ReadError(
+                    f"{what}, where {_which(ref)} (line {ref['line']}) "
+                    f"{'has one' if labelled[0] else 'has none'}: expected every vector of a "
+                    "run labelled alike (a damaged label line?)",
+                    path=scan.name,
+                    line=odd["line"],
+                ),
             )
-            break
-        seen[key] = k
-        vecs.append(
-            {
-                "key": key,
-                "subcase": sc,
-                "mode": int(mode[i]),
-                "eigenvalue": None if np.isnan(eig[i]) else float(eig[i]),
-                "line": int(line[i]),
-                "pos": int(scan.h_pos[i]),
-                "pages": int(pages[k]),
-            }
         )
     if errors:
         raise min(errors, key=lambda t: t[0])[1]
-    scan.hdr2vec = vid
-    return vecs
+    scan.hdr2vec = hdr2chunk
+    return chunks, vectors
 
 
 def _vector_dofs(pid, ptype, vals, present, keep):
@@ -134,6 +235,8 @@ class F06Vector:
         Point type of each DOF (``G``, ``S``, ``E``).
     pos : int
         Byte offset of the first header in the file.
+    buckling : bool
+        A buckling eigenvector: ``eigenvalue`` is a load factor, not omega**2.
     """
 
     subcase: int | None
@@ -144,6 +247,7 @@ class F06Vector:
     values: np.ndarray
     dof_types: np.ndarray
     pos: int = 0
+    buckling: bool = False
 
     @property
     def point_ids(self) -> np.ndarray:
@@ -153,9 +257,9 @@ class F06Vector:
 
 
 class _Rows:
-    """The data rows of all vectors, in file order, and the row range of each vector."""
+    """The data rows of all chunks, in file order, and the rows of each vector."""
 
-    def __init__(self, scan: _Scan, vecs: list[dict]):
+    def __init__(self, scan: _Scan, chunks: list[dict], vecs: list[dict]):
         if scan.parts:
             (own, self.pid, self.ptype, self.present, self.lineno) = (
                 np.concatenate([p[i] for p in scan.parts]) for i in (0, 1, 2, 4, 5)
@@ -169,12 +273,17 @@ class _Rows:
         self.parts = [p[3] for p in scan.parts]
         self.part_start = np.cumsum([0] + [len(p) for p in self.parts])
         scan.parts = []
-        vec_of_row = scan.hdr2vec[own] if own.size else own
-        self.bounds = np.searchsorted(vec_of_row, np.arange(len(vecs) + 1))
-        self.scan, self.vecs = scan, vecs
+        chunk_of_row = scan.hdr2vec[own] if own.size else own
+        self.bounds = np.searchsorted(chunk_of_row, np.arange(len(chunks) + 1))
+        self.scan, self.chunks, self.vecs = scan, chunks, vecs
 
-    def span(self, v: int) -> slice:
-        return slice(int(self.bounds[v]), int(self.bounds[v + 1]))
+    def _slices(self, v: int) -> list[slice]:
+        return [slice(int(self.bounds[c]), int(self.bounds[c + 1])) for c in self.vecs[v]["chunks"]]
+
+    def span(self, v: int) -> slice | None:
+        """The rows of vector ``v`` when it is one chunk (else None)."""
+        (s, *more) = self._slices(v)
+        return None if more else s
 
     def pieces(self, start: int, stop: int):
         """Yield ``(offset, values (k, 6))`` covering rows ``start`` to ``stop``."""
@@ -191,26 +300,23 @@ class _Rows:
         out = [x for _, x in self.pieces(r.start, r.stop)]
         return np.concatenate(out) if out else np.empty((0, 6))
 
-    def vector(self, v: int) -> tuple[F06Vector, np.ndarray]:
-        """Vector ``v`` as an :class:`F06Vector`, and its rows' selection (rows, 6)."""
-        vec, r = self.vecs[v], self.span(v)
-        pid, ptype = self.pid[r], self.ptype[r]
-        dofs, x, types, sel = _vector_dofs(
-            pid, ptype, self.values(r), self.present[r], self.scan.keep
-        )
+    def vector(self, v: int) -> tuple[F06Vector, np.ndarray | None]:
+        """Vector ``v`` as an :class:`F06Vector`, and its rows' selection (rows, 6) when its
+        DOFs are those of its rows in order (one chunk, no point printed twice), else None."""
+        vec, sl = self.vecs[v], self._slices(v)
+
+        def gather(a):
+            return a[sl[0]] if len(sl) == 1 else np.concatenate([a[s] for s in sl])
+
+        pid, ptype, lineno = gather(self.pid), gather(self.ptype), gather(self.lineno)
+        vals = self.values(sl[0]) if len(sl) == 1 else np.concatenate([self.values(s) for s in sl])
+        dofs, x, types, sel = _vector_dofs(pid, ptype, vals, gather(self.present), self.scan.keep)
         key = dofs[:, 0] * 8 + dofs[:, 1]
+        simple = len(sl) == 1
         if not np.all(key[1:] > key[:-1]) and np.unique(key).size != key.size:
-            srt = np.sort(key)
-            p = int(srt[np.flatnonzero(np.diff(srt) == 0)[0]]) // 8
-            span = np.where(ptype == _G, 1, 6)
-            rows = np.flatnonzero((pid <= p) & (p < pid + span))
-            line = int(self.lineno[r][rows[-1]]) if rows.size else vec["line"]
-            raise ReadError(
-                f"{_which(vec)}: point {p} printed twice in one vector; expected each point once",
-                path=self.scan.name,
-                line=line,
-            )
-        return F06Vector(
+            dofs, x, types = self._once(vec, key, dofs, x, types, lineno[np.nonzero(sel)[0]])
+            simple = False
+        out = F06Vector(
             vec["subcase"],
             vec["mode"],
             vec["eigenvalue"],
@@ -219,13 +325,42 @@ class _Rows:
             x,
             _TYPE_NAMES[_TYPE_INDEX[types]],
             vec["pos"],
-        ), sel
+            vec["buckling"],
+        )
+        return out, (sel if simple else None)
+
+    def _once(self, vec, key, dofs, x, types, dof_line):
+        """Each DOF once: a point printed twice (in two chunks, or on two pages) must carry the
+        same values both times; the first printing is kept."""
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        again = np.flatnonzero(ks[1:] == ks[:-1]) + 1  # positions in ``order`` of repeats
+        first = order[np.searchsorted(ks, ks[again])]
+        dup = order[again]
+        differ = x[dup] != x[first]
+        if differ.any():
+            i = int(np.argmax(differ))
+            p, c = dofs[dup[i]]
+            comp = "" if c == 0 else f", component {('T1', 'T2', 'T3', 'R1', 'R2', 'R3')[c - 1]}"
+            raise ReadError(
+                f"{_which(vec)}: point {p} printed twice with different values ({x[first[i]]!r} "
+                f"on line {dof_line[first[i]]}, {x[dup[i]]!r} here{comp}); expected each point "
+                "once, or the same values where a mode is printed in parts",
+                path=self.scan.name,
+                line=int(dof_line[dup[i]]),
+            )
+        keep = np.ones(key.size, dtype=bool)
+        keep[dup] = False
+        return dofs[keep], x[keep], types[keep]
 
     def same_rows(self, v: int, ref: int) -> bool:
-        """Whether vector ``v`` prints the same points, types and fields as ``ref``."""
+        """Whether vector ``v`` prints the same points, types and fields as ``ref``, both as
+        one chunk."""
         a, b = self.span(v), self.span(ref)
         return (
-            a.stop - a.start == b.stop - b.start
+            a is not None
+            and b is not None
+            and a.stop - a.start == b.stop - b.start
             and np.array_equal(self.pid[a], self.pid[b])
             and np.array_equal(self.ptype[a], self.ptype[b])
             and np.array_equal(self.present[a], self.present[b])
@@ -290,14 +425,23 @@ def _point_diff(ref: F06Vector, vec: F06Vector) -> tuple[str, str]:
     return ", ".join(parts), hint
 
 
-def _assemble(rows: _Rows, tables: list[dict], name: str, prov: Provenance):
+def assemble(
+    rows: _Rows, tables: list[dict], name: str, prov: Provenance, *, buckling=False, end=None
+) -> list[ModeSet]:
+    """One mode set per subcase, in order of first appearance.
+
+    ``end`` is ``(line, is a point line)`` of the file's last non-blank line: a file that ends
+    on a point line of the last vector may have lost the vectors after it (see
+    :func:`finish`).
+    """
     order: dict = {}
     for v, vec in enumerate(rows.vecs):
         order.setdefault(vec["subcase"], []).append(v)
+    last = rows.vecs[-1]["subcase"] if rows.vecs else None
     out = []
     for subcase, members in order.items():
         ref, ref_sel = rows.vector(members[0])
-        all_sel = bool(ref_sel.all())
+        all_sel = ref_sel is not None and bool(ref_sel.all())
         rkey = None
         shapes = np.empty((ref.dofs.shape[0], len(members)))
         fast = []  # (column, first row) of the modes printed as the first, every field kept
@@ -308,65 +452,153 @@ def _assemble(rows: _Rows, tables: list[dict], name: str, prov: Provenance):
             if j == 0:
                 shapes[:, 0] = ref.values
                 continue
-            if rows.same_rows(v, members[0]):
+            if ref_sel is not None and rows.same_rows(v, members[0]):
                 shapes[:, j] = rows.values(rows.span(v))[ref_sel]
                 continue
             vec, _ = rows.vector(v)
             if rkey is None:
                 rkey = ref.dofs[:, 0] * 8 + ref.dofs[:, 1]
-            key = vec.dofs[:, 0] * 8 + vec.dofs[:, 1]
-            if key.size == rkey.size and np.array_equal(key, rkey):
-                shapes[:, j] = vec.values
-                continue
-            if key.size != rkey.size or np.setxor1d(key, rkey).size:
-                diff, hint = _point_diff(ref, vec)
-                raise PointSetError(
-                    f"{_which(vec)}: points differ from mode {ref.mode} (line {ref.line}): "
-                    f"{diff}; expected the same points, of the same types, in every mode of a "
-                    f"subcase ({hint})",
-                    path=name,
-                    line=vec.line,
-                )
-            srt = np.argsort(key)  # same points in another order: follow the first mode's
-            shapes[:, j] = vec.values[srt[np.searchsorted(key, rkey, sorter=srt)]]
+            shapes[:, j] = _follow(ref, rkey, vec, name)
         _fill(shapes, rows, fast)
-        dofs = ref.dofs
-        _, first = np.unique(dofs[:, 0], return_index=True)
-        first = np.sort(first)
         vecs = [rows.vecs[v] for v in members]
-        mode_ids = np.array([v["mode"] for v in vecs], dtype=np.int64)
-        eigs = np.array([np.nan if v["eigenvalue"] is None else v["eigenvalue"] for v in vecs])
-        table = _match_table(tables, subcase, mode_ids, eigs, ref.pos)
-        gm = gk = None
-        if table is not None:
-            trows = {r[0]: r for r in table["rows"]}
-            gm = np.array([trows[m][5] for m in mode_ids.tolist()])
-            gk = np.array([trows[m][6] for m in mode_ids.tolist()])
-            eigs = np.where(np.isnan(eigs), [trows[m][2] for m in mode_ids.tolist()], eigs)
-        if np.isnan(eigs).any():
-            vec = vecs[int(np.argmax(np.isnan(eigs)))]
-            raise ReadError(
-                f"{_which(vec)}: no 'EIGENVALUE =' above the header and no eigenvalue table "
-                "lists this mode; expected one of them",
-                path=name,
-                line=vec["line"],
-            )
+        ends = end[0] if end is not None and end[1] and subcase == last else None
         out.append(
-            ModeSet(
-                point_ids=dofs[first, 0],
-                point_types=ref.dof_types[first],
-                dofs=dofs,
-                shapes=shapes,
-                mode_ids=mode_ids,
-                eigenvalues=eigs,
-                generalized_mass=gm,
-                generalized_stiffness=gk,
-                subcase=subcase,
-                normalization=_normalization(gm, shapes),
-                provenance=prov,
-            )
+            finish(subcase, ref, shapes, vecs, tables, name, prov, buckling=buckling, ends=ends)
         )
     return out
+
+
+def assemble_vectors(vectors: list[F06Vector], tables, name, prov, *, buckling=False):
+    """:func:`assemble` for vectors read by another layout (MYSTRAN), one record each."""
+    order: dict = {}
+    for vec in vectors:
+        order.setdefault(vec.subcase, []).append(vec)
+    out = []
+    for subcase, members in order.items():
+        ref = members[0]
+        rkey = ref.dofs[:, 0] * 8 + ref.dofs[:, 1]
+        shapes = np.empty((ref.dofs.shape[0], len(members)))
+        for j, vec in enumerate(members):
+            shapes[:, j] = _follow(ref, rkey, vec, name)
+        recs = [
+            {
+                "subcase": v.subcase,
+                "mode": v.mode,
+                "eigenvalue": v.eigenvalue,
+                "line": v.line,
+                "pos": v.pos,
+                "buckling": v.buckling,
+            }
+            for v in members
+        ]
+        out.append(finish(subcase, ref, shapes, recs, tables, name, prov, buckling=buckling))
+    return out
+
+
+def _follow(ref: F06Vector, rkey: np.ndarray, vec: F06Vector, name: str) -> np.ndarray:
+    """The values of ``vec`` in the DOF order of ``ref`` (same points, same types)."""
+    key = vec.dofs[:, 0] * 8 + vec.dofs[:, 1]
+    if key.size == rkey.size and np.array_equal(key, rkey):
+        return vec.values
+    if key.size != rkey.size or np.setxor1d(key, rkey).size:
+        diff, hint = _point_diff(ref, vec)
+        raise PointSetError(
+            f"{_which(vec)}: points differ from mode {ref.mode} (line {ref.line}): {diff}; "
+            f"expected the same points, of the same types, in every mode of a subcase ({hint})",
+            path=name,
+            line=vec.line,
+        )
+    srt = np.argsort(key)  # same points in another order: follow the first mode's
+    return vec.values[srt[np.searchsorted(key, rkey, sorter=srt)]]
+
+
+def finish(subcase, ref, shapes, vecs, tables, name, prov, *, buckling=False, ends=None):
+    """The mode set of one subcase from its shapes: eigenvalues, the matching table's
+    generalized masses, the checks against the table, the kind of the vectors.
+
+    ``ends``: the line of the file's last point line when it is in this subcase's last
+    vector; modes that the table lists after it with a generalized mass were then cut off.
+    """
+    mode_ids = np.array([v["mode"] for v in vecs], dtype=np.int64)
+    eigs = np.array([np.nan if v["eigenvalue"] is None else v["eigenvalue"] for v in vecs])
+    table, err = match_table(tables, subcase, mode_ids, eigs, ref.pos, name, vecs)
+    if err is not None:
+        raise err
+    kinds = {v["buckling"] for v in vecs}
+    if len(kinds) > 1:
+        odd = next(v for v in vecs if v["buckling"] != vecs[0]["buckling"])
+        raise ReadError(
+            f"{_which(odd)}: its header {'lacks' if odd['buckling'] else 'has'} the 'CYCLES =' "
+            f"of eigenvector {vecs[0]['mode']}'s (line {vecs[0]['line']}); expected the vectors "
+            "of a subcase printed alike (normal modes print it, buckling runs do not)",
+            path=name,
+            line=odd["line"],
+        )
+    is_buckling = vecs[0]["buckling"] or (table is not None and table["buckling"])
+    gm = gk = None
+    if table is not None:
+        trows = {r[0]: r for r in table["rows"]}
+        gm = np.array([trows[m][5] for m in mode_ids.tolist()])
+        gk = np.array([trows[m][6] for m in mode_ids.tolist()])
+        eigs = np.where(np.isnan(eigs), [trows[m][2] for m in mode_ids.tolist()], eigs)
+        # A generalized mass printed as 0.0 next to a vector is one not computed (NASTRAN-95
+        # buckling runs), never a mass.
+        zero = gm == 0.0
+        gm, gk = np.where(zero, np.nan, gm), np.where(zero, np.nan, gk)
+        if np.isnan(gm).all():
+            gm = gk = None
+        if ends is not None:
+            _cut_off(table, mode_ids, vecs, name, ends)
+    if np.isnan(eigs).any():
+        vec = vecs[int(np.argmax(np.isnan(eigs)))]
+        raise ReadError(
+            f"{_which(vec)}: no 'EIGENVALUE =' above the header and no eigenvalue table "
+            "lists this mode; expected one of them",
+            path=name,
+            line=vec["line"],
+        )
+    if is_buckling and not buckling:
+        sc = "" if subcase is None else f"subcase {subcase}: "
+        raise BucklingError(
+            f"{sc}buckling eigenvectors (eigenvalues {listed(eigs.tolist(), 4)} are load "
+            f"factors, not omega^2; eigenvector {vecs[0]['mode']}'s header prints no "
+            "frequency): not a mode set for elastic model transitions (`lsqi-prep inspect` "
+            "shows them)",
+            path=name,
+            line=vecs[0]["line"],
+        )
+    dofs = ref.dofs
+    _, first = np.unique(dofs[:, 0], return_index=True)
+    first = np.sort(first)
+    return ModeSet(
+        point_ids=dofs[first, 0],
+        point_types=ref.dof_types[first],
+        dofs=dofs,
+        shapes=shapes,
+        mode_ids=mode_ids,
+        eigenvalues=eigs,
+        generalized_mass=gm,
+        generalized_stiffness=gk,
+        subcase=subcase,
+        normalization=_normalization(gm, shapes),
+        provenance=prov,
+    )
+
+
+def _cut_off(table, mode_ids, vecs, name, line):
+    """Refuse a file cut short: it ends on a point line of the last vector, and the table
+    lists modes after it with generalized masses (the roots that have vectors) but none."""
+    have = set(mode_ids.tolist())
+    last = int(mode_ids.max())
+    lost = [r[0] for r in table["rows"] if r[0] > last and r[0] not in have and r[5] != 0.0]
+    if lost:
+        raise ReadError(
+            f"the file ends inside {_which(vecs[-1])} (line {vecs[-1]['line']}) while the "
+            f"eigenvalue table of line {table['line']} lists {len(lost)} later mode(s) with "
+            f"generalized masses ({listed(lost)}): expected their vectors (a truncated file?)",
+            path=name,
+            line=line,
+        )
 
 
 def _which(vec) -> str:
@@ -377,15 +609,13 @@ def _which(vec) -> str:
 
 
 def _point_list(pts: np.ndarray) -> str:
-    shown = ", ".join(str(p) for p in pts[:8].tolist())
-    more = f" and {pts.size - 8} more" if pts.size > 8 else ""
-    return f"{pts.size} point(s) [{shown}{more}]" if pts.size else "no points"
+    return f"{pts.size} point(s) [{listed(pts)}]" if pts.size else "no points"
 
 
 def _normalization(gm, shapes) -> str:
     """'mass' when every generalized mass prints as 1; 'max' when they differ from 1, or,
-    without a table, when every vector's largest magnitude prints as 1 (NORM=MAX)."""
-    if gm is not None:
+    without them, when every vector's largest magnitude prints as 1 (NORM=MAX)."""
+    if gm is not None and not np.isnan(gm).any():
         return "mass" if np.all(np.abs(gm - 1.0) <= 1e-4) else "max"
     if shapes.size and np.all(np.abs(np.abs(shapes).max(axis=0) - 1.0) <= 1e-6):
         return "max"
