@@ -49,7 +49,7 @@ from .. import Contents, register
 from .._input import MappedInput
 from . import mystran
 from ._scan import _CPLX, _NONE, _line_of, _Scan
-from ._tables import F06EigenTable, parse_tables, to_eigentable
+from ._tables import F06EigenTable, check_rows, parse_tables, to_eigentable
 from ._vectors import F06Vector, _Rows, assemble, assemble_vectors, join_headers
 
 __all__ = [
@@ -98,10 +98,13 @@ def _find(inp: MappedInput, points) -> _Found:
     if vecs or not mystran.is_mystran(inp.buf):
         subs = [None if x == _NONE else int(x) for x in scan.h_sub.tolist()]
         tables = parse_tables(inp.buf, inp.name, scan.eigtab, scan.h_pos, subs)
+        check_rows(scan.table_rows, tables, inp.name)
         rows = _Rows(scan, chunks, vecs) if vecs else None
         return _Found(inp.name, tables, scan=scan, rows=rows)
     tables = parse_tables(inp.buf, inp.name, scan.eigtab, np.empty(0, np.int64), [])
-    return _Found(inp.name, tables, mystran=mystran.read_vectors(inp.buf, inp.name, keep))
+    check_rows(scan.table_rows, tables, inp.name)
+    vectors = mystran.read_vectors(inp.buf, inp.name, keep)
+    return _Found(inp.name, tables, scan=scan, mystran=vectors)
 
 
 def _no_vectors(inp: MappedInput, found: _Found) -> ReadError:
@@ -131,11 +134,23 @@ def _no_vectors(inp: MappedInput, found: _Found) -> ReadError:
     )
 
 
+_ENDS = (b"END OF JOB", b">> MYSTRAN END")  # how a run's listing ends
+_TAIL = 1 << 21  # bytes at the end of a file searched for them
+
+
+def _cut(inp: MappedInput, found: _Found) -> int | None:
+    """The last line with text when the file does not end as a run's listing does."""
+    tail = max(0, len(inp.buf) - _TAIL)
+    if any(inp.buf.rfind(e, tail) >= 0 for e in _ENDS):
+        return None
+    return found.scan.last_line[0]
+
+
 def _sets(inp: MappedInput, found: _Found, prov: Provenance, buckling: bool) -> list[ModeSet]:
+    cut = _cut(inp, found)
     if found.rows is not None:
-        end = found.scan.last_line
-        return assemble(found.rows, found.tables, inp.name, prov, buckling=buckling, end=end)
-    return assemble_vectors(found.mystran, found.tables, inp.name, prov, buckling=buckling)
+        return assemble(found.rows, found.tables, inp.name, prov, buckling=buckling, cut=cut)
+    return assemble_vectors(found.mystran, found.tables, inp.name, prov, buckling=buckling, cut=cut)
 
 
 def read(source, *, points=None, buckling: bool = False) -> list[ModeSet]:
@@ -189,7 +204,8 @@ def read_eigenvalues(source) -> list[F06EigenTable]:
         table's page or, when none is, that of the eigenvectors printed after it.
     """
     with MappedInput(source, sha=False) as inp:
-        return [to_eigentable(t) for t in parse_tables(inp.buf, inp.name)]
+        found = _find(inp, ())  # no point kept: the vectors' fields are not converted
+    return [to_eigentable(t) for t in found.tables]
 
 
 def read_vectors(source, *, points=None) -> list[F06Vector]:

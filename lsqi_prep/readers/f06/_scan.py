@@ -32,6 +32,8 @@ _EIGVAL = re.compile(rb"EIGENVALUE = *(\S+)")
 _SUBCASE = re.compile(rb"\bSUBCASE +(\d+)")
 _TITLE = re.compile(rb"(?:\b[A-Z] ){3,}[A-Z]\b")  # a spaced title: "F O R C E S"
 _VEC_LETTERS = b"REALEIGENVECTORNO"
+_NUM = rb"-?\d+\.\d*(?:E[-+]?\d+|[-+]\d+)?\*?"
+_TABLE_ROW = re.compile(rb"(?m)^ +\d+ +\d+(?: +" + _NUM + rb"){5}[ \t\r]*$")
 _ORPHAN_WALK = 16  # lines walked up from point lines that no header owns
 _ROW = re.compile(rb"^ *(\d+) +(\d+) +(.*?)\s*$")
 
@@ -130,11 +132,11 @@ def orphan_error(buf, name: str, pos: int, line: int) -> ReadError | None:
     """Why the point lines from byte ``pos`` (line ``line``), which no eigenvector header
     owns, are an error; None when they stand under another table's title.
 
-    Walks up from them to the line after the previous point line or the page top, at most
-    :data:`_ORPHAN_WALK` lines.  The nearest spaced title decides: an eigenvector header (the
-    lines are separated from it by other text), a damaged one (its letters nearly those of
-    ``R E A L   E I G E N V E C T O R   N O .``), or another table's title (no error).  With
-    no title at all, the header line was deleted.
+    Walks up from them to the previous point line, the page's label line (``0``) or its top
+    (``1``), at most :data:`_ORPHAN_WALK` lines.  The nearest spaced title decides: an
+    eigenvector header (the lines are separated from it by other text), a damaged one (its
+    letters nearly those of ``R E A L   E I G E N V E C T O R   N O .``), or another table's
+    title (no error).  With no title at all, the header line was deleted.
     """
     import difflib  # here: only a file with point lines outside the vectors needs it
 
@@ -149,8 +151,8 @@ def orphan_error(buf, name: str, pos: int, line: int) -> ReadError | None:
             break
         if text.strip():
             seen.append((line - back, text))
-            if text[:1] == b"1":
-                break
+            if text[:1] in (b"0", b"1"):
+                break  # the page's label line or its top: the title lies below
     for k, (ln, text) in enumerate(seen):
         m = _VEC.search(text)
         if m is not None:
@@ -314,6 +316,7 @@ class _Scan:
         self.parts: list[tuple] = []
         self.counts: list[tuple] = []  # (header indices, rows) per block, before the filter
         self.eigtab: list[tuple[int, int]] = []  # (pos, line) of eigenvalue-table headers
+        self.table_rows: list[int] = []  # lines that look like eigenvalue-table rows
         self.n_headers = 0
         self.last_header_line = -1  # global 0-based line of the last header seen
         self.last_other_line = -1  # ... of the last line of other text
@@ -322,7 +325,7 @@ class _Scan:
         self.columns: list[tuple] = []  # per block: global lines of POINT ID. / HARMONIC heads
         self.orphans: list[tuple[int, int]] = []  # (pos, line) of point lines owned by no header
         self.prev_data = False  # whether the last line of the previous block is a data line
-        self.last_line: tuple[int, bool] = (0, False)  # (line, is data) of the last non-blank
+        self.last_line: tuple[int, bool] = (0, False)  # (line, is data) of the last with text
 
     def run(self):
         buf, n = self.buf, len(self.buf)
@@ -420,6 +423,9 @@ class _Scan:
                 (self.line0 + lines_of(tabs) + 1).tolist(),
                 strict=True,
             )
+        rows = _hits(_TABLE_ROW, text)  # eigenvalue-table rows, to be found under a title
+        if rows.size:
+            self.table_rows += (self.line0 + lines_of(rows) + 1).tolist()
         # Non-blank other lines.
         run_of = np.repeat(np.arange(b0.size), r_last - r_first + 1)
         tstart = toff[run_of] + starts[ol] - b0[run_of] if ol.size else ol

@@ -28,13 +28,15 @@ from .. import EigenTable
 from .._fortran import parse_float
 from ._scan import _EIGTAB, _VEC, _line_of, _lines_after, _page_context
 
-__all__ = ["F06EigenTable", "match_table", "parse_tables", "to_eigentable"]
+__all__ = ["F06EigenTable", "check_rows", "match_table", "parse_tables", "to_eigentable"]
 
 _EIG_RTOL = 1e-5  # header and table print the same 7 digits; this allows for rounding
 _ROW = re.compile(rb"^ *(\d+) +(\d+) +(.*?)\s*$")
 _HEAD_WORDS = (b"MODE", b"ORDER", b"NO.", b"NUMBER", b"EXTRACTION", b"MASS", b"FREQUENCY")
 _HEAD_LINES = 40  # at most this many lines between a title and its first row
 _SHOWN = re.compile(rb"\S")
+_ROOTS = re.compile(rb"NUMBER OF ROOTS FOUND \.+ +(\d+)")  # MSC's and NX's eigenvalue summary
+_SUMMARY_BYTES = 4000  # how far above a table its summary may be
 _FIELDS = ("eigenvalue", "radians", "cycles", "generalized mass", "generalized stiffness")
 
 
@@ -135,7 +137,8 @@ def parse_tables(buf, name: str, hits=None, vec_pos=None, vec_subcase=None) -> l
         m = _EIGTAB.match(buf, hpos)
         subcase, _ = _page_context(buf, m.start())
         rows, last_pos, ended, subtitle = [], m.end(), False, None
-        for k, (start, text) in enumerate(_lines_after(buf, m.start())):
+        after = _lines_after(buf, m.start())
+        for k, (start, text) in enumerate(after):
             last_pos = start
             mr = _ROW.match(text)
             if mr is not None:
@@ -147,6 +150,8 @@ def parse_tables(buf, name: str, hits=None, vec_pos=None, vec_subcase=None) -> l
                     subtitle = s[1:-1].strip().decode("latin-1")
                 continue
             ended = text.strip() != b"" or _SHOWN.search(buf, start) is not None
+            if rows and text[:1] != b"1":
+                _no_row_lost(after, rows[-1][1], start, text, hline, name, buf, cache)
             break
         if not rows:
             continue  # a title with no roots under it
@@ -158,7 +163,16 @@ def parse_tables(buf, name: str, hits=None, vec_pos=None, vec_subcase=None) -> l
                 path=name,
                 line=_line_of(buf, rows[-1][0], cache),
             )
-        parsed = [_row_values(mr, name, _line_of(buf, start, cache)) for start, mr in rows]
+        lines = [_line_of(buf, start, cache) for start, _ in rows]
+        parsed = [_row_values(mr, name, ln) for (_, mr), ln in zip(rows, lines, strict=True)]
+        for a, b, ln in zip(parsed, parsed[1:], lines[1:], strict=False):
+            if b[0] != a[0] + 1:
+                raise ReadError(
+                    f"eigenvalue table of line {hline}: expected mode {a[0] + 1} after mode "
+                    f"{a[0]}, found mode {b[0]} (a lost or damaged row?)",
+                    path=name,
+                    line=ln,
+                )
         short = [len(mr.group(3).split()) == 1 for _, mr in rows]
         if any(short) and not all(short):
             lineno = _line_of(buf, rows[short.index(not short[0])][0], cache)
@@ -177,20 +191,48 @@ def parse_tables(buf, name: str, hits=None, vec_pos=None, vec_subcase=None) -> l
             and first_mode == tables[-1]["rows"][-1][0] + 1
             and tables[-1]["label"] == subcase
         )
+        if not cont and first_mode != 1:
+            more = (
+                f", or mode {tables[-1]['rows'][-1][0] + 1} continuing the table of line "
+                f"{tables[-1]['line']}"
+                if tables
+                else ""
+            )
+            raise ReadError(
+                f"eigenvalue table: expected its first row to be mode 1{more}, found mode "
+                f"{first_mode} (a lost or damaged row or title?)",
+                path=name,
+                line=lines[0],
+            )
         if cont:
             tables[-1]["rows"].extend(parsed)
+            tables[-1]["row_lines"].extend(lines)
         else:
+            roots = None
+            for r in _ROOTS.finditer(buf, max(prev_end, 0, m.start() - _SUMMARY_BYTES), m.start()):
+                roots = (int(r.group(1)), r.start())
             tables.append(
                 {
                     "label": subcase,
                     "line": hline,
                     "pos": m.start(),
                     "rows": parsed,
+                    "row_lines": lines,
                     "subtitle": subtitle,
                     "buckling": buckling,
+                    "roots": roots,
                 }
             )
         prev_end = last_pos
+    for t in tables:
+        if t["roots"] is not None and len(t["rows"]) < t["roots"][0]:
+            raise ReadError(
+                f"the eigenvalue table of line {t['line']} lists {len(t['rows'])} mode(s) where "
+                f"the summary above it reports {t['roots'][0]} roots found: expected a row per "
+                "root (a lost or damaged row?)",
+                path=name,
+                line=t["row_lines"][-1],
+            )
     # A table printed without a SUBCASE label belongs to the vectors that follow it.
     for i, t in enumerate(tables):
         t["subcase"] = t["label"]
@@ -200,6 +242,44 @@ def parse_tables(buf, name: str, hits=None, vec_pos=None, vec_subcase=None) -> l
             if v is not None:
                 t["subcase"] = _page_context(buf, v)[0] if vec_subcase is None else vec_subcase[v]
     return tables
+
+
+def _no_row_lost(after, last: re.Match, start, text, hline, name, buf, cache) -> None:
+    """The rows of a table ended at ``text``: refuse when the next line with text is a row
+    that continues them (a row damaged into other text, or a line inserted between rows)."""
+    for k, (_, nxt) in enumerate(after):
+        if k >= 2:
+            return
+        if not nxt.strip():
+            continue
+        mr = _ROW.match(nxt)
+        if mr is not None and 0 < int(mr.group(1)) - int(last.group(1)) <= 2:
+            found = text.strip().decode("latin-1")[:60]
+            raise ReadError(
+                f"eigenvalue table of line {hline}: expected a row (mode "
+                f"{int(last.group(1)) + 1}) or the table's end, found {found!r}, and rows "
+                "after it (a damaged row?)",
+                path=name,
+                line=_line_of(buf, start, cache),
+            )
+        return
+
+
+def check_rows(row_lines: list[int], tables: list[dict], name: str) -> None:
+    """Refuse eigenvalue-table rows that stand under no table title (a deleted or damaged
+    ``R E A L   E I G E N V A L U E S`` line): ``row_lines`` are the lines that look like
+    rows."""
+    if not row_lines:
+        return
+    known = {ln for t in tables for ln in t["row_lines"]}
+    lost = [ln for ln in row_lines if ln not in known]
+    if lost:
+        raise ReadError(
+            "eigenvalue-table rows under no table title: expected 'R E A L   E I G E N V A L U "
+            "E S' above them (a deleted or damaged title line?)",
+            path=name,
+            line=lost[0],
+        )
 
 
 def to_eigentable(t: dict) -> F06EigenTable:

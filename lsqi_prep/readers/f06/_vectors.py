@@ -343,8 +343,9 @@ class _Rows:
             p, c = dofs[dup[i]]
             comp = "" if c == 0 else f", component {('T1', 'T2', 'T3', 'R1', 'R2', 'R3')[c - 1]}"
             raise ReadError(
-                f"{_which(vec)}: point {p} printed twice with different values ({x[first[i]]!r} "
-                f"on line {dof_line[first[i]]}, {x[dup[i]]!r} here{comp}); expected each point "
+                f"{_which(vec)}: point {p} printed twice with different values "
+                f"({float(x[first[i]])!r} on line {dof_line[first[i]]}, {float(x[dup[i]])!r} "
+                f"here{comp}); expected each point "
                 "once, or the same values where a mode is printed in parts",
                 path=self.scan.name,
                 line=int(dof_line[dup[i]]),
@@ -426,18 +427,18 @@ def _point_diff(ref: F06Vector, vec: F06Vector) -> tuple[str, str]:
 
 
 def assemble(
-    rows: _Rows, tables: list[dict], name: str, prov: Provenance, *, buckling=False, end=None
+    rows: _Rows, tables: list[dict], name: str, prov: Provenance, *, buckling=False, cut=None
 ) -> list[ModeSet]:
     """One mode set per subcase, in order of first appearance.
 
-    ``end`` is ``(line, is a point line)`` of the file's last non-blank line: a file that ends
-    on a point line of the last vector may have lost the vectors after it (see
-    :func:`finish`).
+    ``cut`` is the line of the file's last line with text when the file does not end as a
+    run's listing does (no ``END OF JOB``): the vectors of the modes its tables list with
+    generalized masses must then all be there (see :func:`finish`), and so must those of a
+    table printed after the last vector.
     """
     order: dict = {}
     for v, vec in enumerate(rows.vecs):
         order.setdefault(vec["subcase"], []).append(v)
-    last = rows.vecs[-1]["subcase"] if rows.vecs else None
     out = []
     for subcase, members in order.items():
         ref, ref_sel = rows.vector(members[0])
@@ -461,14 +462,24 @@ def assemble(
             shapes[:, j] = _follow(ref, rkey, vec, name)
         _fill(shapes, rows, fast)
         vecs = [rows.vecs[v] for v in members]
-        ends = end[0] if end is not None and end[1] and subcase == last else None
         out.append(
-            finish(subcase, ref, shapes, vecs, tables, name, prov, buckling=buckling, ends=ends)
+            finish(subcase, ref, shapes, vecs, tables, name, prov, buckling=buckling, cut=cut)
         )
+    if cut is not None:
+        last = max(v["pos"] for v in rows.vecs)
+        for t in tables:
+            if t["pos"] > last and any(r[5] != 0.0 for r in t["rows"]):
+                raise ReadError(
+                    f"the file ends at line {cut} with no END OF JOB, after the eigenvalue "
+                    f"table of line {t['line']} and before the vectors of its modes: expected "
+                    "them (a truncated file?)",
+                    path=name,
+                    line=cut,
+                )
     return out
 
 
-def assemble_vectors(vectors: list[F06Vector], tables, name, prov, *, buckling=False):
+def assemble_vectors(vectors: list[F06Vector], tables, name, prov, *, buckling=False, cut=None):
     """:func:`assemble` for vectors read by another layout (MYSTRAN), one record each."""
     order: dict = {}
     for vec in vectors:
@@ -491,7 +502,9 @@ def assemble_vectors(vectors: list[F06Vector], tables, name, prov, *, buckling=F
             }
             for v in members
         ]
-        out.append(finish(subcase, ref, shapes, recs, tables, name, prov, buckling=buckling))
+        out.append(
+            finish(subcase, ref, shapes, recs, tables, name, prov, buckling=buckling, cut=cut)
+        )
     return out
 
 
@@ -512,12 +525,12 @@ def _follow(ref: F06Vector, rkey: np.ndarray, vec: F06Vector, name: str) -> np.n
     return vec.values[srt[np.searchsorted(key, rkey, sorter=srt)]]
 
 
-def finish(subcase, ref, shapes, vecs, tables, name, prov, *, buckling=False, ends=None):
+def finish(subcase, ref, shapes, vecs, tables, name, prov, *, buckling=False, cut=None):
     """The mode set of one subcase from its shapes: eigenvalues, the matching table's
     generalized masses, the checks against the table, the kind of the vectors.
 
-    ``ends``: the line of the file's last point line when it is in this subcase's last
-    vector; modes that the table lists after it with a generalized mass were then cut off.
+    ``cut``: the line the file ends on when it does not end as a run's listing does; modes
+    that the table lists with a generalized mass and no vector were then cut off.
     """
     mode_ids = np.array([v["mode"] for v in vecs], dtype=np.int64)
     eigs = np.array([np.nan if v["eigenvalue"] is None else v["eigenvalue"] for v in vecs])
@@ -547,8 +560,8 @@ def finish(subcase, ref, shapes, vecs, tables, name, prov, *, buckling=False, en
         gm, gk = np.where(zero, np.nan, gm), np.where(zero, np.nan, gk)
         if np.isnan(gm).all():
             gm = gk = None
-        if ends is not None:
-            _cut_off(table, mode_ids, vecs, name, ends)
+        if cut is not None:
+            _cut_off(table, mode_ids, name, cut)
     if np.isnan(eigs).any():
         vec = vecs[int(np.argmax(np.isnan(eigs)))]
         raise ReadError(
@@ -585,17 +598,16 @@ def finish(subcase, ref, shapes, vecs, tables, name, prov, *, buckling=False, en
     )
 
 
-def _cut_off(table, mode_ids, vecs, name, line):
-    """Refuse a file cut short: it ends on a point line of the last vector, and the table
-    lists modes after it with generalized masses (the roots that have vectors) but none."""
+def _cut_off(table, mode_ids, name, line):
+    """Refuse a file cut short: it does not end as a run's listing does, and its table lists
+    modes with generalized masses (the roots that have vectors) that have none."""
     have = set(mode_ids.tolist())
-    last = int(mode_ids.max())
-    lost = [r[0] for r in table["rows"] if r[0] > last and r[0] not in have and r[5] != 0.0]
+    lost = [r[0] for r in table["rows"] if r[0] not in have and r[5] != 0.0]
     if lost:
         raise ReadError(
-            f"the file ends inside {_which(vecs[-1])} (line {vecs[-1]['line']}) while the "
-            f"eigenvalue table of line {table['line']} lists {len(lost)} later mode(s) with "
-            f"generalized masses ({listed(lost)}): expected their vectors (a truncated file?)",
+            f"the file ends at line {line} with no END OF JOB, without the vectors of "
+            f"{len(lost)} mode(s) that the eigenvalue table of line {table['line']} lists with "
+            f"generalized masses ({listed(lost)}): expected them (a truncated file?)",
             path=name,
             line=line,
         )

@@ -26,6 +26,7 @@ reader goes line by line.
 
 from __future__ import annotations
 
+import difflib
 import re
 
 import numpy as np
@@ -86,14 +87,30 @@ def read_vectors(buf, name: str, keep: np.ndarray | None) -> list[F06Vector]:
     found: dict = {}
     for m in _OUTPUT.finditer(buf):
         lines = _lines(buf, m.start())
-        title = None
+        title, heads = None, False
         for k, (_, text) in enumerate(lines):
-            if k >= _HEAD or _SPACED.match(text):
-                title = text.strip() if k < _HEAD else None
+            if k >= _HEAD:
                 break
-        if title != _TITLE:
-            continue  # another table of this mode (SPC forces, grid point forces, ...)
+            if _SPACED.match(text):
+                title = text.strip()
+                break
+            if _COLUMNS.match(text):
+                heads = True
+                break
         line = _line_of(buf, m.start(), cache)
+        if title != _TITLE:
+            letters = bytes(c for c in title or b"" if 65 <= c <= 90)
+            damaged = difflib.SequenceMatcher(None, b"EIGENVECTOR", letters).ratio() >= 0.85
+            if not damaged and not (title is None and heads):
+                continue  # another table of this mode (SPC forces, grid point forces, ...)
+            found = "no title" if title is None else repr(title.decode("latin-1"))
+            raise ReadError(
+                f"MYSTRAN output for eigenvector {int(m.group(1))}: expected the title 'E I G "
+                f"E N V E C T O R' or another table's above its column heads, found {found} "
+                "(a deleted or damaged title line?)",
+                path=name,
+                line=line,
+            )
         for k, (_, text) in enumerate(lines):
             if _COLUMNS.match(text):
                 break
