@@ -11,7 +11,13 @@ the file on a second thread).  On a shared machine the CPU figures are the faire
 Both readers run in the same process, in alternation, and each figure is the best of its runs
 (load from other processes only adds time); the medians and the load average are reported
 with them, and ``sha256_cpu_s``, the CPU time of the file's digest (part of the reader's,
-which the baseline does not compute).  Run ``python benchmarks/bench_f06.py [size_mb]``.
+which the baseline does not compute).
+
+The whole command is timed too, as a user runs it: ``lsqi-prep inspect --json FILE`` against
+``python bench_f06.py --baseline FILE`` (the baseline reader in a process of its own), each the
+operating system's account of the finished process, start-up and imports included; and
+``lsqi-prep --help`` and ``lsqi-prep inspect --help`` for the start-up alone.
+Run ``python benchmarks/bench_f06.py [size_mb]``.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from lsqi_prep.readers import f06
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # also when loaded by file path
 from timing import compare as _compare  # noqa: E402
 from timing import hash_cpu as _hash_cpu  # noqa: E402
+from timing import process as _process  # noqa: E402
 from timing import ratios as _ratios  # noqa: E402
 from timing import timed as _timed  # noqa: E402
 
@@ -160,6 +167,7 @@ def run(tmpdir, size_mb: float = 200, rounds: int = 3) -> dict:
     tracemalloc.stop()
     if small.point_ids.size != 60:
         raise RuntimeError("the point filter kept the wrong points")
+    whole = _whole_command(path, rounds)
     return {
         "file_mb": round(mb, 1),
         "n_points": layout["n_points"],
@@ -186,12 +194,55 @@ def run(tmpdir, size_mb: float = 200, rounds: int = 3) -> dict:
         "filter_60_points_cpu_s": round(c_filter, 3),
         "filter_60_points_peak_mib": round(peak / 2**20, 1),
         "full_shapes_mib": round(layout["n_points"] * 6 * layout["n_modes"] * 8 / 2**20, 1),
+        **whole,
+    }
+
+
+def _lsqi_prep() -> list[str]:
+    """The ``lsqi-prep`` command beside this interpreter (as installed), else ``-m``."""
+    script = Path(sys.executable).with_name("lsqi-prep")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "lsqi_prep.cli"]
+
+
+def _whole_command(path: Path, rounds: int) -> dict:
+    """``lsqi-prep inspect --json`` against the baseline reader's process, whole processes."""
+    mb = path.stat().st_size / 1e6
+    inspect = [*_lsqi_prep(), "inspect", "--json", str(path)]
+    base = [sys.executable, str(Path(__file__).resolve()), "--baseline", str(path)]
+    _process(inspect)  # warm-up
+    t = _compare(inspect, base, rounds, measure=_process)
+    start = {}
+    for name, argv in (
+        ("help", [*_lsqi_prep(), "--help"]),
+        ("inspect_help", [*_lsqi_prep(), "inspect", "--help"]),
+    ):
+        runs = [_process(argv)[:2] for _ in range(5)]
+        start[f"startup_{name}_wall_s"] = round(min(w for w, _ in runs), 3)
+    return {
+        "command": "lsqi-prep inspect --json FILE vs python bench_f06.py --baseline FILE",
+        "command_timing": f"best of {t['fast_runs']} and {t['base_runs']} runs, interleaved",
+        "command_load_avg_1min": f"{t['load_before']:.2f} before, {t['load_after']:.2f} after",
+        "command_wall_s": round(t["fast_wall"], 3),
+        "command_cpu_s": round(t["fast_cpu"], 3),
+        "command_mb_per_s": round(mb / t["fast_wall"], 1),
+        "baseline_command_wall_s": round(t["base_wall"], 3),
+        "baseline_command_cpu_s": round(t["base_cpu"], 3),
+        "command_speedup_wall": round(t["base_wall"] / t["fast_wall"], 1),
+        "command_speedup_cpu": round(t["base_cpu"] / t["fast_cpu"], 1),
+        "command_speedup_wall_median": round(t["base_wall_median"] / t["fast_wall_median"], 1),
+        "command_speedup_wall_rounds": _ratios(t["wall_ratios"]),
+        "command_speedup_cpu_rounds": _ratios(t["cpu_ratios"]),
+        **start,
     }
 
 
 if __name__ == "__main__":
     import tempfile
 
+    if sys.argv[1:2] == ["--baseline"]:  # the baseline reader as a command of its own
+        read = baseline_read(Path(sys.argv[2]))
+        print(f"{len(read)} modes")
+        sys.exit(0)
     size = float(sys.argv[1]) if len(sys.argv) > 1 else 200
     with tempfile.TemporaryDirectory() as d:
         for k, v in run(d, size).items():

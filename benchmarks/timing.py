@@ -5,6 +5,8 @@ from __future__ import annotations
 import hashlib
 import os
 import statistics
+import subprocess
+import tempfile
 import time
 
 
@@ -27,7 +29,22 @@ def hash_cpu(path) -> float:
     return best
 
 
-def compare(fast, base, rounds: int, fast_per_round: int = 2) -> dict:
+def process(argv) -> tuple[float, float, None]:
+    """Wall and CPU seconds (user + system of the child, all its threads) of one run of the
+    command ``argv``, as the operating system accounts the finished process."""
+    with tempfile.TemporaryFile() as err:
+        t = time.perf_counter()
+        child = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(child.pid, 0)
+        wall = time.perf_counter() - t
+        child.returncode = os.waitstatus_to_exitcode(status)
+        if child.returncode != 0:
+            err.seek(0)
+            raise RuntimeError(f"{argv} exited {child.returncode}: {err.read().decode()[-500:]}")
+    return wall, usage.ru_utime + usage.ru_stime, None
+
+
+def compare(fast, base, rounds: int, fast_per_round: int = 2, measure=timed) -> dict:
     """Time ``fast`` and ``base`` in alternation: ``rounds`` times ``fast_per_round`` calls of
     ``fast`` then one of ``base``, so that both see the same machine load.
 
@@ -36,17 +53,18 @@ def compare(fast, base, rounds: int, fast_per_round: int = 2) -> dict:
     reader's own cost (the convention of ``timeit``).  Also gives the medians, the 1-minute
     load average before and after, and the ratio of each round (``base`` over the quicker
     ``fast`` call of the same round; ``wall_ratios`` and ``cpu_ratios``), which shows how far
-    the ratio moves within one run.
+    the ratio moves within one run.  ``measure(fn) -> (wall, cpu, result)`` times one call:
+    :func:`timed` in this process, or ``lambda argv: process(argv)`` for whole commands.
     """
     times: dict = {"fast": [], "base": []}
     out: dict = {"load_before": os.getloadavg()[0], "wall_ratios": [], "cpu_ratios": []}
     for _ in range(rounds):
         for _ in range(fast_per_round):
             out["fast"] = None  # each run starts without the last one's result in memory
-            w, c, out["fast"] = timed(fast)
+            w, c, out["fast"] = measure(fast)
             times["fast"].append((w, c))
         out["base"] = None
-        w, c, out["base"] = timed(base)
+        w, c, out["base"] = measure(base)
         times["base"].append((w, c))
         this = times["fast"][-fast_per_round:]
         out["wall_ratios"].append(w / min(x[0] for x in this))

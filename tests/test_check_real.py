@@ -85,3 +85,36 @@ def test_junit_has_one_testcase_per_file_and_check():
         c for c in cases if c.get("name") == "MS005-rigid" and c.get("classname") == str(CYLINDER)
     ]
     assert "6 rigid-body mode(s)" in rigid.find("system-out").text
+
+
+@pytest.mark.parametrize(
+    "rel",
+    [
+        # 9 modes BEFORE AUGMENTATION, then the 5 system modes the vectors belong to
+        "vtpasquale+NASTRAN_CoFE/testing/superelements/gitControlTestDir/cantilever_bar/no_super/dynamicreduction.f06",
+        # the residual modes' table under SUBCASE 3, their vectors under 3, 1 and 2
+        "vtpasquale+NASTRAN_CoFE/testing/superelements/gitControlTestDir/cantilever_bar/part_super_cb/cbsuper3modes.f06",
+        "models/aero/fmondsp.f06",
+    ],
+    ids=lambda r: r.rsplit("/", 1)[-1],
+)
+def test_vectors_are_checked_against_the_table_they_belong_to(rel):
+    rep = run_checks([REAL / rel])
+    assert _not_info(rep) == []
+    assert (str(REAL / rel), "MS004-printed") in rep.ran
+
+
+def test_a_table_root_with_a_mass_and_no_vector_is_a_warning(tmp_path):
+    """A run that prints the vectors of some modes only (an output request) ends normally:
+    the file reads, and the check says which roots of its table have no vector."""
+    from tests.test_f06_damaged import _at, _text, _three_modes
+
+    lines = _three_modes()
+    i = _at(lines, "E I G E N V E C T O R", 4) - 4
+    del lines[i : i + 17]  # mode 3's two pages
+    path = tmp_path / "some_modes.f06"
+    path.write_text(_text(lines))
+    rep = run_checks([path])
+    (f,) = [f for f in rep.findings if f.severity != "info"]  # and the rest is consistent
+    assert (f.code, f.severity, f.modes) == ("MS004-printed", "warning", (3,))
+    assert "mode(s) 3 have a generalized mass in the eigenvalue table but no vector" in f.message

@@ -242,9 +242,11 @@ def _eigtable(rows, subcase=None) -> list[str]:
         "             MASS              STIFFNESS",
     ]
     for mode, eig, gm in rows:
+        w = np.sqrt(abs(float(eig)))
+        k = float(eig) * float(gm)
         out.append(
-            f"{mode:>9}{mode:>10}        {eig}        1.000000E+00        1.000000E+00"
-            f"        {gm}        1.000000E+00"
+            f"{mode:>9}{mode:>10}        {eig}        {w:.6E}        {w / 2 / np.pi:.6E}"
+            f"        {gm}        {k:.6E}"
         )
     return out
 
@@ -699,3 +701,5 @@ def test_benchmark_file_reads_the_same_with_both_readers(tmp_path):
     res = mod.run(tmp_path, 2, rounds=1)
     assert res["file_mb"] >= 2 and res["n_modes"] == 20
     assert len(res["speedup_cpu_rounds"].split(", ")) == 1
+    # the whole command ran (it exits 0, or the figure raises) against the baseline's process
+    assert res["command_cpu_s"] > 0 and res["baseline_command_cpu_s"] > 0

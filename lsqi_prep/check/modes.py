@@ -318,6 +318,22 @@ def check_printed(
             modes=absent,
             **at,
         )
+    gm = np.asarray(table.generalized_mass, dtype=float)
+    mine = {int(m) for m in ms.mode_ids}
+    unprinted = [
+        int(m) for m, g in zip(table.mode_ids, gm, strict=True) if g != 0 and m not in mine
+    ]
+    if unprinted:
+        # A root with a generalized mass has a vector; the run printed only some of them (an
+        # output request for some modes), or the file lost them.
+        out.add(
+            "MS004-printed",
+            f"mode(s) {listed(unprinted)} have a generalized mass in the eigenvalue table but "
+            "no vector in the file",
+            severity=WARNING,
+            modes=unprinted,
+            **at,
+        )
     have = np.array([int(m) in pos for m in ms.mode_ids])
     if not np.any(have):
         return
@@ -647,15 +663,22 @@ def check_sets(
             model=name,
             declared_mass_normalized=declared_mass_normalized,
         )
-        table = _same_subcase(tables, ms.subcase, len(sets))
+        table = _table_of(tables, ms, len(sets))
         if table is not None:
             check_printed(ms, table, out, config, file=file, model=name)
     return FileResult(file, tuple(sets), tuple(labels))
 
 
-def _same_subcase(tables, subcase, n_sets):
+def _table_of(tables, ms, n_sets):
+    """The table the vectors belong to (the reader's choice: every mode listed with the
+    vectors' eigenvalues); else the first of the same subcase, to report how they differ."""
+    from ..readers import matching_table
+
+    k = matching_table(tables, ms.subcase, ms.mode_ids, ms.eigenvalues)
+    if k is not None:
+        return tables[k]
     for t in tables:
-        if t.subcase == subcase:
+        if t.subcase == ms.subcase:
             return t
     if len(tables) == 1 and n_sets == 1:
         return tables[0]

@@ -50,6 +50,57 @@ class EigenTable:
     generalized_stiffness: np.ndarray | None = None
 
 
+#: Relative tolerance of "the same eigenvalue" between a vector's page and a table: both print
+#: 7 digits (NASTRAN-95's vector pages 6), so this allows for the rounding of either.
+EIGENVALUE_RTOL = 1e-5
+
+
+def same_eigenvalues(table: np.ndarray, eigenvalues: np.ndarray) -> np.ndarray:
+    """Per mode: ``table`` and ``eigenvalues`` agree to print precision (NaN: not known, so
+    no disagreement).  Both (n,) float64."""
+    scale = max(np.abs(table[np.isfinite(table)]).max(initial=0.0), 1e-300)
+    close = np.isclose(table, eigenvalues, rtol=EIGENVALUE_RTOL, atol=1e-12 * scale)
+    return close | np.isnan(eigenvalues)
+
+
+def matching_table(tables, subcase, mode_ids, eigenvalues, rank=None):
+    """Index of the eigenvalue table of a subcase's vectors in ``tables``, or None.
+
+    The table must list every mode of ``mode_ids`` with the eigenvalue the vectors print
+    (NaN: none printed).  Among several, one labelled with the subcase is preferred, then an
+    unlabelled one, then one labelled with another subcase (a superelement run prints its
+    residual modes' table once, under the residual's subcase, and their vectors again under
+    each superelement's; only eigenvalues tie vectors to such a table); then the one of
+    highest ``rank`` (a key per table; default: the last listed).
+
+    Parameters
+    ----------
+    tables : sequence of EigenTable
+    subcase : int or None
+    mode_ids : (n,) int
+    eigenvalues : (n,) float64
+    rank : sequence, optional
+    """
+    mode_ids = np.asarray(mode_ids)
+    eigenvalues = np.asarray(eigenvalues, dtype=np.float64)
+    all_known = not np.isnan(eigenvalues).any()
+    best = None
+    for k, t in enumerate(tables):
+        tier = 2 if t.subcase == subcase else 1 if t.subcase is None else 0
+        if tier == 0 and not all_known:
+            continue
+        pos = {int(m): i for i, m in enumerate(np.asarray(t.mode_ids).tolist())}
+        if not all(int(m) in pos for m in mode_ids.tolist()):
+            continue
+        rows = np.array([pos[int(m)] for m in mode_ids.tolist()], dtype=np.int64)
+        if not same_eigenvalues(np.asarray(t.eigenvalues)[rows], eigenvalues).all():
+            continue
+        key = (tier, k if rank is None else rank[k])
+        if best is None or key > best[0]:
+            best = (key, k)
+    return None if best is None else best[1]
+
+
 @dataclasses.dataclass(frozen=True)
 class Contents:
     """What an input file holds (:func:`contents`).

@@ -33,7 +33,9 @@ _SUBCASE = re.compile(rb"\bSUBCASE +(\d+)")
 _TITLE = re.compile(rb"(?:\b[A-Z] ){3,}[A-Z]\b")  # a spaced title: "F O R C E S"
 _VEC_LETTERS = b"REALEIGENVECTORNO"
 _NUM = rb"-?\d+\.\d*(?:E[-+]?\d+|[-+]\d+)?\*?"
-_TABLE_ROW = re.compile(rb"(?m)^ +\d+ +\d+(?: +" + _NUM + rb"){5}[ \t\r]*$")
+# A line of an eigenvalue-table row, found after its newline (a pattern that starts with a
+# literal is searched for far faster than one anchored with (?m)^).
+_TABLE_ROW = re.compile(rb"\n +\d+ +\d+(?: +" + _NUM + rb"){5}[ \t\r]*(?=\n|\Z)")
 _ORPHAN_WALK = 16  # lines walked up from point lines that no header owns
 _ROW = re.compile(rb"^ *(\d+) +(\d+) +(.*?)\s*$")
 
@@ -423,7 +425,10 @@ class _Scan:
                 (self.line0 + lines_of(tabs) + 1).tolist(),
                 strict=True,
             )
-        rows = _hits(_TABLE_ROW, text)  # eigenvalue-table rows, to be found under a title
+        # Lines that look like eigenvalue-table rows, each to be found under a table title.
+        rows = _hits(_TABLE_ROW, text) + 1
+        if _TABLE_ROW.match(b"\n" + text[:256]):  # the text's first line has no newline before
+            rows = np.concatenate(([0], rows))
         if rows.size:
             self.table_rows += (self.line0 + lines_of(rows) + 1).tolist()
         # Non-blank other lines.

@@ -24,13 +24,12 @@ import re
 import numpy as np
 
 from ...errors import FortranFloatError, ReadError
-from .. import EigenTable
+from .. import EigenTable, matching_table, same_eigenvalues
 from .._fortran import parse_float
 from ._scan import _EIGTAB, _VEC, _line_of, _lines_after, _page_context
 
 __all__ = ["F06EigenTable", "check_rows", "match_table", "parse_tables", "to_eigentable"]
 
-_EIG_RTOL = 1e-5  # header and table print the same 7 digits; this allows for rounding
 _ROW = re.compile(rb"^ *(\d+) +(\d+) +(.*?)\s*$")
 _HEAD_WORDS = (b"MODE", b"ORDER", b"NO.", b"NUMBER", b"EXTRACTION", b"MASS", b"FREQUENCY")
 _HEAD_LINES = 40  # at most this many lines between a title and its first row
@@ -299,49 +298,34 @@ def to_eigentable(t: dict) -> F06EigenTable:
     )
 
 
-def _agree(table_eigs: np.ndarray, eigs: np.ndarray) -> np.ndarray:
-    """Per mode: the table's eigenvalue is the vector's, to print precision (NaN: unknown)."""
-    scale = max(np.abs(table_eigs).max(initial=0.0), 1e-300)
-    known = ~np.isnan(eigs)
-    close = np.isclose(table_eigs, eigs, rtol=_EIG_RTOL, atol=1e-12 * scale)
-    return close | ~known
-
-
 def match_table(tables, subcase, mode_ids, eigs, first_pos, name, vectors=()):
     """The eigenvalue table of a subcase's vectors: ``(table or None, error or None)``.
 
-    The table must list every mode with the vectors' eigenvalues (where the vectors print
-    one).  Among several, one labelled with the subcase is preferred, then an unlabelled one,
-    then one labelled with another subcase (a superelement run prints its residual modes'
-    table once, under the residual's subcase, and their vectors again under each
-    superelement's); then the last printed before the vectors (e.g. after residual-vector
-    augmentation), then the first after them.
+    The table is :func:`lsqi_prep.readers.matching_table`'s, ties broken by printing order:
+    the last printed before the vectors (e.g. after residual-vector augmentation), then the
+    first after them.
 
-    When none lists them all, but a table of the subcase lists most of them as the vectors
-    print them, the file disagrees with itself (a damaged mode number or eigenvalue, or lost
-    rows): the error names the first mode that differs.  ``vectors`` are the vectors' records
-    (``mode``, ``line``), for that message.
+    When none lists them all, but a table of the subcase (or an unlabelled one) lists most of
+    them as the vectors print them, the file disagrees with itself (a damaged mode number or
+    eigenvalue, or lost rows): the error names the first mode that differs.  ``vectors`` are
+    the vectors' records (``mode``, ``line``), for that message.
     """
-    best, near = None, None
+    views = [to_eigentable(t) for t in tables]
+    rank = [(t["pos"] < first_pos, t["pos"] if t["pos"] < first_pos else -t["pos"]) for t in tables]
+    k = matching_table(views, subcase, mode_ids, eigs, rank)
+    if k is not None:
+        return tables[k], None
+    near = None
     mode_list = mode_ids.tolist()
-    all_known = not np.isnan(eigs).any()
     for t in tables:
-        tier = 2 if t["subcase"] == subcase else 1 if t["subcase"] is None else 0
-        if tier == 0 and not all_known:
-            continue  # only eigenvalues can tie a vector to another subcase's table
+        if t["subcase"] not in (subcase, None):
+            continue
         rows = {r[0]: r for r in t["rows"]}
         listed = np.array([m in rows for m in mode_list], dtype=bool)
         te = np.array([rows[m][2] if m in rows else np.nan for m in mode_list])
-        ok = listed & _agree(np.where(listed, te, 0.0), eigs)
-        if ok.all():
-            before = t["pos"] < first_pos
-            rank = (tier, before, t["pos"] if before else -t["pos"])
-            if best is None or rank > best[0]:
-                best = (rank, t)
-        elif tier > 0 and 2 * int(ok.sum()) >= ok.size and (near is None or ok.sum() > near[0]):
+        ok = listed & same_eigenvalues(np.where(listed, te, 0.0), eigs)
+        if 2 * int(ok.sum()) >= ok.size and (near is None or ok.sum() > near[0]):
             near = (int(ok.sum()), t, int(np.argmin(ok)), te)
-    if best is not None:
-        return best[1], None
     if near is None:
         return None, None
     _, t, j, te = near
