@@ -332,3 +332,24 @@ def test_reading_an_f06_imports_neither_scipy_nor_h5py_nor_yaml():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_file_that_cannot_be_mapped_is_a_read_error(tmp_path, monkeypatch):
+    import mmap
+
+    from lsqi_prep.readers import _input
+
+    p = tmp_path / "x.f06"
+    p.write_text(_text([*_header(1, "1.000000E+02"), _row(1, "G", *G6)]))
+
+    def refuse(*args, **kwargs):
+        raise OSError(19, "No such device")
+
+    monkeypatch.setattr(_input.mmap, "mmap", refuse)
+    with pytest.raises(
+        ReadError, match=r"x.f06: cannot read the file: \[Errno 19\] No such device"
+    ):
+        f06.read(p)
+    monkeypatch.setattr(_input.mmap, "mmap", mmap.mmap)
+    with pytest.raises(ReadError, match="expected a file, found a directory"):
+        f06.read(tmp_path)

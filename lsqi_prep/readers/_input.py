@@ -60,14 +60,20 @@ class MappedInput:
         self.name = str(source)
         self.is_file = True
         path = Path(source)
+        if path.is_dir():
+            raise ReadError("expected a file, found a directory", path=self.name)
         if not path.is_file():
             raise ReadError("no such file", path=self.name)
-        self._file = open(path, "rb")
-        if os.fstat(self._file.fileno()).st_size == 0:
-            self.buf = b""
-        else:
-            self._map = mmap.mmap(self._file.fileno(), 0, access=mmap.ACCESS_READ)
-            self.buf = self._map
+        try:
+            self._file = open(path, "rb")
+            if os.fstat(self._file.fileno()).st_size == 0:
+                self.buf = b""
+            else:
+                self._map = mmap.mmap(self._file.fileno(), 0, access=mmap.ACCESS_READ)
+                self.buf = self._map
+        except (OSError, ValueError) as e:  # unreadable, or not a file that maps
+            self.close()
+            raise ReadError(f"cannot read the file: {e}", path=self.name) from None
         if sha:
             self._thread = threading.Thread(target=self._hash, daemon=True)
             self._thread.start()
