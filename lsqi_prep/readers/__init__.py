@@ -50,6 +50,22 @@ class EigenTable:
     generalized_stiffness: np.ndarray | None = None
 
 
+def point_filter(points) -> np.ndarray | None:
+    """The sorted unique point ids of a reader's ``points=`` argument (None: keep all).
+
+    Raises
+    ------
+    SelectionError
+        When the ids are not integers.
+    """
+    if points is None:
+        return None
+    a = np.asarray(points if isinstance(points, np.ndarray) else list(points))
+    if a.size and a.dtype.kind not in "iu":
+        raise SelectionError(f"points: expected integer point ids, found dtype {a.dtype}")
+    return np.unique(a.astype(np.int64).reshape(-1))
+
+
 #: Relative tolerance of "the same eigenvalue" between a vector's page and a table: both print
 #: 7 digits (NASTRAN-95's vector pages 6), so this allows for the rounding of either.
 EIGENVALUE_RTOL = 1e-5

@@ -43,9 +43,9 @@ import re
 
 import numpy as np
 
-from ...errors import PointSetError, ReadError, SelectionError, listed
+from ...errors import PointSetError, ReadError, listed
 from ...modeset import ModeSet, Provenance
-from .. import Contents, register
+from .. import Contents, point_filter, register
 from .._input import MappedInput
 from . import mystran
 from ._scan import _CPLX, _NONE, _line_of, _Scan
@@ -82,17 +82,8 @@ class _Found:
         return len(self.mystran or ())
 
 
-def _keep(points) -> np.ndarray | None:
-    if points is None:
-        return None
-    a = np.asarray(points if isinstance(points, np.ndarray) else list(points))
-    if a.size and a.dtype.kind not in "iu":
-        raise SelectionError(f"points: expected integer point ids, found dtype {a.dtype}")
-    return np.unique(a.astype(np.int64).reshape(-1))
-
-
 def _find(inp: MappedInput, points) -> _Found:
-    keep = _keep(points)
+    keep = point_filter(points)
     scan = _Scan(inp.buf, inp.name, keep).run()
     chunks, vecs = join_headers(scan)
     if vecs or not mystran.is_mystran(inp.buf):
