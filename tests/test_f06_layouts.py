@@ -1,6 +1,6 @@
 """The f06 layouts beyond MSC's plain one, as tiny listings: NASTRAN-95 tables and harmonics,
 subtitled and superelement tables, modes printed in parts, MYSTRAN, buckling; what
-``readers.contents`` says a file holds; and what reading imports."""
+``readers.describe`` says a file holds; and what reading imports."""
 
 from __future__ import annotations
 
@@ -274,25 +274,25 @@ def test_buckling_vectors_are_refused_as_a_mode_set_and_read_when_asked():
 
 
 # ------------------------------------------------------------------------------ contents
-def test_contents_says_what_a_file_holds(tmp_path):
-    modes = readers.contents(_sio(_text([*_header(1, "1.000000E+02"), _row(1, "G", *G6)])))
+def test_describe_says_what_a_file_holds(tmp_path):
+    modes = readers.describe(_sio(_text([*_header(1, "1.000000E+02"), _row(1, "G", *G6)])))
     assert modes.kind == "modes" and modes.format == "f06" and len(modes.sets) == 1
     table = _text([*_eigtable([(1, "1.000000E+02", "1.000000E+00")]), END])
-    only = readers.contents(_sio(table))
+    only = readers.describe(_sio(table))
     assert only.kind == "eigenvalues" and only.sets == () and len(only.tables) == 1
     assert "can serve as the companion eigenvalue source ('eigenvalues:'" in only.note
-    buck = readers.contents(REAL_NASTRAN / "models/other/sbuckl2a.f06")
+    buck = readers.describe(REAL_NASTRAN / "models/other/sbuckl2a.f06")
     assert buck.kind == "buckling" and [s.subcase for s in buck.sets] == [2, 4]
     assert "load factors" in buck.note and len(buck.tables) == 2
-    bulk = readers.contents(REAL_NASTRAN / "models/other/sbuckl2a.bdf")
+    bulk = readers.describe(REAL_NASTRAN / "models/other/sbuckl2a.bdf")
     assert bulk.kind == "bulk" and bulk.format == "bdf" and bulk.geometry.point_ids.size == 34
     deck = tmp_path / "deck.nas.txt"
     deck.write_text("BEGIN BULK\nGRID,1,,0.,0.,0.\nGRID,2,,1.,0.,0.\nENDDATA\n")
-    assert readers.contents(deck).kind == "bulk"
-    csv = readers.contents("sample_fems/t000.csv")
+    assert readers.describe(deck).kind == "bulk"
+    csv = readers.describe("sample_fems/t000.csv")
     assert csv.kind == "modes" and csv.format == "csv" and csv.tables == ()
     with pytest.raises(ReadError, match="unrecognised format"):
-        readers.contents(_sio("nothing to see here\n"))
+        readers.describe(_sio("nothing to see here\n"))
 
 
 def test_inspect_shows_eigenvalue_tables_and_bulk_data():

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..atomic import atomic_text
 from ..errors import BucklingError
-from ..readers import contents, f06, formats, pick_subcase, read
+from ..readers import describe, f06, formats, pick_subcase, read
 from ..readers.csv import write
 from ..readers.f06 import PointSetError, read_as_printed
 from ._common import dumps, guarded, refuse_overwriting_inputs
@@ -198,5 +198,5 @@ def inspect_text(doc: dict) -> str:
 def inspect(input, as_json, fmt):
     """Summarize a file: what it holds (mode sets, buckling vectors, eigenvalue tables only,
     bulk data), modes, frequencies, generalized masses, points, subcases, eigenvalue tables."""
-    doc = inspect_doc(contents(input, format=fmt))
+    doc = inspect_doc(describe(input, format=fmt))
     click.echo(dumps(doc, indent=2) if as_json else inspect_text(doc))

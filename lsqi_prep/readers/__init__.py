@@ -7,10 +7,10 @@ subcase.
 
 Adding a format: write ``readers/<name>.py`` with ``read(source, *, points=None)`` returning a
 list of :class:`~lsqi_prep.modeset.ModeSet`, optionally ``read_eigenvalues(source)`` returning a
-list of :class:`EigenTable` and ``contents(source)`` returning :class:`Contents`, and call
+list of :class:`EigenTable` and ``describe(source)`` returning :class:`FileContents`, and call
 ``register(...)`` at the bottom; add its name to ``_MODULES``.
 
-:func:`contents` says what any input file holds (mode sets, buckling vectors, eigenvalue tables
+:func:`describe` says what any input file holds (mode sets, buckling vectors, eigenvalue tables
 only, or bulk data), for ``lsqi-prep inspect``.
 """
 
@@ -118,39 +118,6 @@ def matching_table(tables, subcase, mode_ids, eigenvalues, rank=None):
 
 
 @dataclasses.dataclass(frozen=True)
-class Contents:
-    """What an input file holds (:func:`contents`).
-
-    Attributes
-    ----------
-    path, format, sha256 : str
-        The file as given, the reader's name (``"bdf"`` for bulk data), the file's digest.
-    kind : str
-        ``"modes"`` (mode sets), ``"buckling"`` (buckling eigenvectors: ``eigenvalues`` are
-        load factors), ``"as-printed"`` (vectors that no one mode set holds, each its own
-        one-mode set), ``"eigenvalues"`` (eigenvalue tables, no vectors: a companion
-        eigenvalue source) or ``"bulk"`` (bulk data: geometry, no modes).
-    sets : tuple of ModeSet
-        The mode sets (one per subcase); empty for ``"eigenvalues"`` and ``"bulk"``.
-    tables : tuple of EigenTable
-        Every eigenvalue table the file prints.
-    note : str
-        What the kind means for the user, in a sentence ("" for plain mode sets).
-    geometry : lsqi_prep.geometry.Geometry or None
-        For ``"bulk"``.
-    """
-
-    path: str
-    format: str
-    kind: str
-    sha256: str
-    sets: tuple = ()
-    tables: tuple = ()
-    note: str = ""
-    geometry: object = None
-
-
-@dataclasses.dataclass(frozen=True)
 class Reader:
     name: str
     extensions: tuple[str, ...]
@@ -159,7 +126,7 @@ class Reader:
     read_contents: Callable[..., tuple] | None = None
     sniff: Callable[[str], bool] | None = None
     description: str = ""
-    contents: Callable[..., Contents] | None = None
+    describe: Callable[..., FileContents] | None = None
 
 
 _REGISTRY: dict[str, Reader] = {}
@@ -173,7 +140,7 @@ def register(
     *,
     read_eigenvalues: Callable[..., list[EigenTable]] | None = None,
     read_contents: Callable[..., tuple] | None = None,
-    contents: Callable[..., Contents] | None = None,
+    describe: Callable[..., FileContents] | None = None,
     sniff: Callable[[str], bool] | None = None,
     description: str = "",
 ) -> None:
@@ -190,7 +157,7 @@ def register(
         read_contents,
         sniff,
         description,
-        contents,
+        describe,
     )
 
 
@@ -309,21 +276,37 @@ def read(
 
 @dataclasses.dataclass(frozen=True)
 class FileContents:
-    """Everything a mode-set file holds, read once.
+    """Everything an input file holds, read once.
 
     Attributes
     ----------
     format : str
-        The reader that read it.
+        The reader that read it (``"bdf"`` for bulk data).
     sets : tuple of ModeSet
-        One per subcase, in file order.
+        One per subcase, in file order; empty for ``"eigenvalues"`` and ``"bulk"``.
     tables : tuple of EigenTable
         The eigenvalue tables printed in the file (empty where the format prints none).
+    kind : str
+        ``"modes"`` (mode sets), and from :func:`describe` also ``"buckling"`` (buckling
+        eigenvectors: ``eigenvalues`` are load factors), ``"as-printed"`` (vectors that no one
+        mode set holds, each its own one-mode set), ``"eigenvalues"`` (eigenvalue tables, no
+        vectors: a companion eigenvalue source) or ``"bulk"`` (bulk data: geometry, no modes).
+    note : str
+        What the kind means for the user, in a sentence ("" for plain mode sets).
+    path, sha256 : str
+        The file as given and its digest ("" for a text buffer).
+    geometry : lsqi_prep.geometry.Geometry or None
+        For ``"bulk"``.
     """
 
     format: str
     sets: tuple
     tables: tuple
+    kind: str = "modes"
+    note: str = ""
+    path: str = ""
+    sha256: str = ""
+    geometry: object = None
 
 
 def read_file(source: Source, *, format: str | None = None, points=None) -> FileContents:
@@ -339,7 +322,9 @@ def read_file(source: Source, *, format: str | None = None, points=None) -> File
         tables = [] if reader.read_eigenvalues is None else reader.read_eigenvalues(source)
     if not sets:
         raise ReadError("no real eigenvectors found", path=_name(source))
-    return FileContents(reader.name, tuple(sets), tuple(tables))
+    prov = sets[0].provenance
+    sha = prov.sha256 if prov is not None else ""
+    return FileContents(reader.name, tuple(sets), tuple(tables), path=_name(source), sha256=sha)
 
 
 def read_eigenvalues(source: Source, *, format: str | None = None) -> list[EigenTable]:
@@ -361,7 +346,7 @@ def read_eigenvalues(source: Source, *, format: str | None = None) -> list[Eigen
     return reader.read_eigenvalues(source)
 
 
-#: Extensions of Nastran bulk data (geometry), which :func:`contents` recognises.
+#: Extensions of Nastran bulk data (geometry), which :func:`describe` recognises.
 BULK_EXTENSIONS = ("bdf", "dat", "blk", "inc", "nas", "bulk", "inp")
 _BULK_CARD = re.compile(
     r"(?m)^(?:BEGIN +BULK|GRID\*?[ ,\t]|CORD2[RCS]\*?[ ,\t]|GRDSET[ ,\t]|INCLUDE[ \t])",
@@ -369,8 +354,12 @@ _BULK_CARD = re.compile(
 )
 
 
-def contents(source: Source, *, format: str | None = None) -> Contents:
-    """What ``source`` holds: mode sets, buckling vectors, eigenvalue tables only, or bulk data.
+def describe(source: Source, *, format: str | None = None) -> FileContents:
+    """What ``source`` holds, for ``inspect``: mode sets, buckling vectors, vectors as printed,
+    eigenvalue tables only, or bulk data (see :attr:`FileContents.kind`).
+
+    Unlike :func:`read_file` it refuses no file that holds one of these: a file of eigenvalue
+    tables is a companion source, a buckling run is labelled so.
 
     Parameters
     ----------
@@ -391,14 +380,9 @@ def contents(source: Source, *, format: str | None = None) -> Contents:
         if format is None and _is_bulk(source):
             return _bulk(source)
         raise
-    if reader.contents is not None:
-        return reader.contents(source)
-    sets = read_all(source, format=reader.name)
-    prov = sets[0].provenance
-    tables = tuple(reader.read_eigenvalues(source)) if reader.read_eigenvalues else ()
-    return Contents(
-        _name(source), reader.name, "modes", prov.sha256 if prov else "", tuple(sets), tables
-    )
+    if reader.describe is not None:
+        return reader.describe(source)
+    return read_file(source, format=reader.name)
 
 
 def _is_bulk(source: Source) -> bool:
@@ -411,7 +395,7 @@ def _is_bulk(source: Source) -> bool:
     return _BULK_CARD.search(_head(source)) is not None
 
 
-def _bulk(source: Source) -> Contents:
+def _bulk(source: Source) -> FileContents:
     from ..modeset import file_sha256
     from .bdf import read_geometry
 
@@ -422,4 +406,4 @@ def _bulk(source: Source) -> Contents:
         f"bulk data (geometry): {geo.point_ids.size} grid point(s), {frames} coordinate "
         "frame(s), no modes; it serves as a model's 'geometry:' in the manifest"
     )
-    return Contents(_name(source), "bdf", "bulk", sha, note=note, geometry=geo)
+    return FileContents("bdf", (), (), "bulk", note, path=_name(source), sha256=sha, geometry=geo)

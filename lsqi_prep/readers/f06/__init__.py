@@ -45,7 +45,7 @@ import numpy as np
 
 from ...errors import PointSetError, ReadError, listed
 from ...modeset import ModeSet, Provenance
-from .. import Contents, point_filter, register
+from .. import FileContents, point_filter, register
 from .._input import MappedInput
 from . import mystran
 from ._scan import _CPLX, _NONE, _line_of, _Scan
@@ -56,9 +56,10 @@ __all__ = [
     "F06EigenTable",
     "F06Vector",
     "PointSetError",
-    "contents",
+    "describe",
     "read",
     "read_as_printed",
+    "read_contents",
     "read_eigenvalues",
     "read_vectors",
 ]
@@ -181,6 +182,16 @@ def read(source, *, points=None, buckling: bool = False) -> list[ModeSet]:
         return _sets(inp, found, Provenance(inp.name, inp.sha256, "f06"), buckling)
 
 
+def read_contents(source, *, points=None) -> tuple[list[ModeSet], list[F06EigenTable]]:
+    """:func:`read` and :func:`read_eigenvalues` in one pass over the file."""
+    with MappedInput(source) as inp:
+        found = _find(inp, points)
+        if not found.n_vectors:
+            raise _no_vectors(inp, found)
+        sets = _sets(inp, found, Provenance(inp.name, inp.sha256, "f06"), False)
+    return sets, [to_eigentable(t) for t in found.tables]
+
+
 def read_eigenvalues(source) -> list[F06EigenTable]:
     """The real eigenvalue tables of an f06 file.
 
@@ -282,7 +293,7 @@ def _as_printed(found: _Found, prov: Provenance) -> list[ModeSet]:
     return out
 
 
-def contents(source) -> Contents:
+def describe(source) -> FileContents:
     """What an f06 holds, for ``inspect``: its mode sets (buckling ones labelled so), its
     vectors as printed when no one mode set holds them (kind ``"as-printed"``), or its
     eigenvalue tables alone; with every table.
@@ -307,7 +318,9 @@ def contents(source) -> Contents:
             )
             sets = _as_printed(found, prov)
             tables = tuple(to_eigentable(t) for t in found.tables)
-            return Contents(prov.path, "f06", "as-printed", prov.sha256, tuple(sets), tables, note)
+            return FileContents(
+                "f06", tuple(sets), tables, "as-printed", note, prov.path, prov.sha256
+            )
     tables = tuple(to_eigentable(t) for t in found.tables)
     if not sets:
         n = sum(t.mode_ids.size for t in tables)
@@ -316,15 +329,15 @@ def contents(source) -> Contents:
             "set, but it can serve as the companion eigenvalue source ('eigenvalues:' in the "
             "manifest) of the same run's punch file"
         )
-        return Contents(prov.path, "f06", "eigenvalues", prov.sha256, (), tables, note)
+        return FileContents("f06", (), tables, "eigenvalues", note, prov.path, prov.sha256)
     buck = _buckling_subcases(found)
     if buck:
         note = (
             f"buckling eigenvectors (subcase(s) {listed(buck)}): the eigenvalues are load "
             "factors, not omega^2; no mode set for transitions"
         )
-        return Contents(prov.path, "f06", "buckling", prov.sha256, tuple(sets), tables, note)
-    return Contents(prov.path, "f06", "modes", prov.sha256, tuple(sets), tables, "")
+        return FileContents("f06", tuple(sets), tables, "buckling", note, prov.path, prov.sha256)
+    return FileContents("f06", tuple(sets), tables, "modes", "", prov.path, prov.sha256)
 
 
 def _buckling_subcases(found: _Found) -> list:
@@ -350,7 +363,8 @@ register(
     ("f06",),
     read,
     read_eigenvalues=read_eigenvalues,
-    contents=contents,
+    read_contents=read_contents,
+    describe=describe,
     sniff=_sniff,
     description="Nastran printed output (real eigenvalues and eigenvectors)",
 )
