@@ -135,7 +135,7 @@ def _cut(inp: MappedInput, found: _Found) -> int | None:
     tail = max(0, len(inp.buf) - _TAIL)
     if any(inp.buf.rfind(e, tail) >= 0 for e in _ENDS):
         return None
-    return found.scan.last_line[0]
+    return found.scan.last_line
 
 
 def _sets(inp: MappedInput, found: _Found, prov: Provenance, buckling: bool) -> list[ModeSet]:

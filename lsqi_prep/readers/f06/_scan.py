@@ -33,9 +33,12 @@ _SUBCASE = re.compile(rb"\bSUBCASE +(\d+)")
 _TITLE = re.compile(rb"(?:\b[A-Z] ){3,}[A-Z]\b")  # a spaced title: "F O R C E S"
 _VEC_LETTERS = b"REALEIGENVECTORNO"
 _NUM = rb"-?\d+\.\d*(?:E[-+]?\d+|[-+]\d+)?\*?"
-# A line of an eigenvalue-table row, found after its newline (a pattern that starts with a
-# literal is searched for far faster than one anchored with (?m)^).
-_TABLE_ROW = re.compile(rb"\n +\d+ +\d+(?: +" + _NUM + rb"){5}[ \t\r]*(?=\n|\Z)")
+# A line of an eigenvalue-table row: two integers and five numbers.
+_TABLE_ROW = re.compile(rb" +\d+ +\d+(?: +" + _NUM + rb"){5}[ \t\r]*$")
+_DIGIT = np.zeros(256, dtype=bool)
+_DIGIT[48:58] = True
+_SPACE_OR_DIGIT = _DIGIT.copy()
+_SPACE_OR_DIGIT[32] = True
 _ORPHAN_WALK = 16  # lines walked up from point lines that no header owns
 _ROW = re.compile(rb"^ *(\d+) +(\d+) +(.*?)\s*$")
 
@@ -324,10 +327,8 @@ class _Scan:
         self.last_other_line = -1  # ... of the last line of other text
         self.line0 = 0
         self.eig_cache: dict = {}
-        self.columns: list[tuple] = []  # per block: global lines of POINT ID. / HARMONIC heads
         self.orphans: list[tuple[int, int]] = []  # (pos, line) of point lines owned by no header
         self.prev_data = False  # whether the last line of the previous block is a data line
-        self.last_line: tuple[int, bool] = (0, False)  # (line, is data) of the last with text
 
     def run(self):
         buf, n = self.buf, len(self.buf)
@@ -348,11 +349,23 @@ class _Scan:
         ]
         self.h_pos, self.h_line, self.h_mode, self.h_sub = (x.astype(np.int64) for x in h[:4])
         self.h_eig = h[4].astype(np.float64)
-        cols = (
-            [np.concatenate([b[i] for b in self.columns]) for i in (0, 1)] if self.columns else []
-        )
-        self.ptid_lines, self.harm_lines = cols or (np.empty(0, np.int64),) * 2
         return self
+
+    @property
+    def last_line(self) -> int:
+        """The line number of the file's last line with text (0 for a blank file)."""
+        buf, end, newlines = self.buf, len(self.buf), 0
+        ends_nl = bytes(buf[-1:]) == b"\n"
+        while end > 0:  # back over the trailing blank lines, 64 KB at a time
+            start = max(0, end - (1 << 16))
+            tail = bytes(buf[start:end])
+            text = tail.rstrip()
+            if text:
+                newlines += tail.count(b"\n", len(text))
+                return self.line0 - (newlines - ends_nl)
+            newlines += tail.count(b"\n")
+            end = start
+        return 0
 
     def _eigenvalue(self, text: bytes, line: int) -> float:
         v = self.eig_cache.get(text)
@@ -417,7 +430,6 @@ class _Scan:
         vec = _hits(_VEC, text, 1)
         hdr_l = lines_of(vec[0])
         ptid_l = lines_of(_hits(_PTID, text))
-        harm_l = lines_of(_hits(_HARM, text))
         tabs = _hits(_EIGTAB, text)
         if tabs.size:
             self.eigtab += zip(
@@ -425,12 +437,14 @@ class _Scan:
                 (self.line0 + lines_of(tabs) + 1).tolist(),
                 strict=True,
             )
-        # Lines that look like eigenvalue-table rows, each to be found under a table title.
-        rows = _hits(_TABLE_ROW, text) + 1
-        if _TABLE_ROW.match(b"\n" + text[:256]):  # the text's first line has no newline before
-            rows = np.concatenate(([0], rows))
-        if rows.size:
-            self.table_rows += (self.line0 + lines_of(rows) + 1).tolist()
+        # Lines that look like eigenvalue-table rows, each to be found under a table title:
+        # the few other lines that start as one does (a blank, then the mode number ending in
+        # column 9, blanks and digits to column 19) are matched in full.
+        go = g[ol]
+        cand = (go[:, 0] == _SP) & _DIGIT[go[:, 8]] & _SPACE_OR_DIGIT[go[:, 1:19]].all(axis=1)
+        for i in ol[cand].tolist():
+            if _TABLE_ROW.match(bytes(cp[starts[i] : starts[i] + lens[i]])):
+                self.table_rows.append(self.line0 + i + 1)
         # Non-blank other lines.
         run_of = np.repeat(np.arange(b0.size), r_last - r_first + 1)
         tstart = toff[run_of] + starts[ol] - b0[run_of] if ol.size else ol
@@ -463,22 +477,16 @@ class _Scan:
             self.last_header_line = g0 + int(hdr_l[-1])
         if other_l.size:
             self.last_other_line = g0 + int(other_l[-1])
-        self.columns.append((g0 + ptid_l, g0 + harm_l))
         # Point lines that no header owns, by run: the first line of each, for the check
         # that they belong to another table (:func:`orphan_error`).
-        after_data = np.empty(nlines, dtype=bool)
-        after_data[0] = self.prev_data
-        after_data[1:] = is_data[:-1]
         lone = data_l[~owned]
-        lone = lone[~after_data[lone]]
         if lone.size:
+            after_data = np.where(lone > 0, is_data[np.maximum(lone - 1, 0)], self.prev_data)
+            lone = lone[~after_data]
             self.orphans += zip(
                 (pos + starts[lone]).tolist(), (g0 + lone + 1).tolist(), strict=True
             )
         self.prev_data = bool(is_data[-1])
-        shown = np.flatnonzero(nonblank | is_data)
-        if shown.size:
-            self.last_line = (g0 + int(shown[-1]) + 1, bool(is_data[shown[-1]]))
         self.line0 += nlines
         self.n_headers += nh
 

@@ -36,6 +36,7 @@ from ...modeset import ModeSet, Provenance
 from ._scan import (
     _BAND,
     _G,
+    _HARM,
     _NONE,
     _PTID,
     _TYPE_INDEX,
@@ -48,23 +49,15 @@ from ._scan import (
 from ._tables import match_table
 
 
-def _harmonic(scan: _Scan) -> np.ndarray:
-    """Per header: its column heads are a HARMONIC table's (the next column-head line after it,
-    before the next header, is ``HARMONIC   POINT-ID``, not ``POINT ID.``)."""
-    hl = scan.h_line - 1
-    if not hl.size or not scan.harm_lines.size:
-        return np.zeros(hl.size, dtype=bool)
-    cols = np.concatenate((scan.ptid_lines, scan.harm_lines))
-    is_harm = np.concatenate(
-        (np.zeros(scan.ptid_lines.size, bool), np.ones(scan.harm_lines.size, bool))
-    )
-    order = np.argsort(cols, kind="stable")
-    cols, is_harm = cols[order], is_harm[order]
-    i = np.searchsorted(cols, hl, side="right")
-    nxt = np.append(hl[1:], np.iinfo(np.int64).max)
-    has = i < cols.size
-    i = np.minimum(i, cols.size - 1)
-    return has & is_harm[i] & (cols[i] < nxt)
+def _harmonic(buf, pos: int) -> bool:
+    """Whether the header at ``pos`` heads a HARMONIC table: its column heads (the first
+    line with text after it) are NASTRAN-95's ``HARMONIC   POINT-ID``, not ``POINT ID.``."""
+    for k, (_, text) in enumerate(_lines_after(buf, pos)):
+        if text.strip():
+            return _HARM.search(text) is not None
+        if k >= 3:
+            return False
+    return False
 
 
 def _buckling(buf, pos: int) -> bool:
@@ -93,7 +86,12 @@ def join_headers(scan: _Scan) -> tuple[list[dict], list[dict]]:
         if err is not None:
             errors.append((ln, err))
             break
-    live = np.flatnonzero(~_harmonic(scan))
+    # A harmonic table owns no point lines (its rows have another layout): only headers
+    # that own none are looked at.
+    harmonic = np.zeros(n, dtype=bool)
+    for i in np.flatnonzero(counts == 0).tolist():
+        harmonic[i] = _harmonic(scan.buf, int(scan.h_pos[i]))
+    live = np.flatnonzero(~harmonic)
     new = np.ones(live.size, dtype=bool)
     new[1:] = (sub[live][1:] != sub[live][:-1]) | (mode[live][1:] != mode[live][:-1])
     cid = np.cumsum(new) - 1
