@@ -227,3 +227,35 @@ def test_no_line_damage_is_a_quiet_loss():
             except LsqiError:
                 continue
             assert got == base, (i, lines[i])
+
+
+def test_a_file_cut_before_later_subcases_of_its_case_control_is_an_error():
+    echo = [
+        "0                                        C A S E    C O N T R O L    E C H O",
+        "                 COMMAND",
+        "                 COUNT",
+        "                  1      SUBCASE 1",
+        "                  2      SUBCASE 2",
+        "0                                        I N P U T   B U L K   D A T A   D E C K   E C H O",
+    ]
+    lines = [*echo, *_three_modes(end=False, label=1)]
+    with pytest.raises(
+        ReadError,
+        match=rf"line {len(lines)}: the file ends at line {len(lines)} with no END OF JOB, without "
+        r"the vectors of subcase\(s\) 2 of its case control",
+    ):
+        f06.read(_sio(_text(lines)))
+    (ms,) = f06.read(_sio(_text([*lines, END])))  # the run ended: subcase 2 was statics
+    assert ms.subcase == 1
+
+
+def test_numbers_too_long_for_an_integer_are_refused_not_a_crash():
+    lines = _three_modes()
+    i = _at(lines, "E I G E N V E C T O R", 2)
+    lines[i] = lines[i] + "9" * 5000  # the mode number runs on
+    with pytest.raises(ReadError, match="damaged eigenvector header"):
+        f06.read(_sio(_text(lines)))
+    lines = _three_modes()
+    lines[8] = "9" * 5000 + lines[8]  # a table row's mode number
+    with pytest.raises(ReadError, match="eigenvalue table"):
+        f06.read(_sio(_text(lines)))

@@ -23,13 +23,15 @@ import numpy as np
 from ...errors import FortranFloatError, ReadError
 from .._fortran import parse_field_words, parse_float
 
-_VEC = re.compile(rb"R E A L   E I G E N V E C T O R   N O \. *(\d+)")
+# An integer that int() converts and int64 holds: at most 18 digits, not followed by another.
+_INT = rb"(\d{1,18})(?!\d)"
+_VEC = re.compile(rb"R E A L   E I G E N V E C T O R   N O \. *" + _INT)
 _CPLX = re.compile(rb"C O M P L E X   E I G E N V E C T O R")
 _EIGTAB = re.compile(rb"R E A L   E I G E N V A L U E S")
 _PTID = re.compile(rb"POINT ID\.")
 _HARM = re.compile(rb"HARMONIC +POINT-ID")  # NASTRAN-95 fluid harmonics under a vector header
 _EIGVAL = re.compile(rb"EIGENVALUE = *(\S+)")
-_SUBCASE = re.compile(rb"\bSUBCASE +(\d+)")
+_SUBCASE = re.compile(rb"\bSUBCASE +" + _INT)
 _TITLE = re.compile(rb"(?:\b[A-Z] ){3,}[A-Z]\b")  # a spaced title: "F O R C E S"
 _VEC_LETTERS = b"REALEIGENVECTORNO"
 _NUM = rb"-?\d+\.\d*(?:E[-+]?\d+|[-+]\d+)?\*?"
@@ -40,7 +42,6 @@ _DIGIT[48:58] = True
 _SPACE_OR_DIGIT = _DIGIT.copy()
 _SPACE_OR_DIGIT[32] = True
 _ORPHAN_WALK = 16  # lines walked up from point lines that no header owns
-_ROW = re.compile(rb"^ *(\d+) +(\d+) +(.*?)\s*$")
 
 _COMPONENTS = ("T1", "T2", "T3", "R1", "R2", "R3")
 _FIRST_FIELD = 26  # 0-based column where the T1 field starts
@@ -193,6 +194,22 @@ def orphan_error(buf, name: str, pos: int, line: int) -> ReadError | None:
     )
 
 
+_ECHO = re.compile(rb"C A S E    C O N T R O L ")
+_ECHO_SUBCASE = re.compile(rb"(?m)^ +\d+ +SUBCASE +" + _INT)
+_ECHO_END = re.compile(rb"I N P U T   B U L K|BEGIN +BULK|S O R T E D   B U L K")
+_ECHO_BYTES = 1 << 20  # how far the case control echo may reach
+
+
+def echoed_subcases(buf) -> list[int]:
+    """The subcases of the case control echo, in order (empty when the file prints none)."""
+    m = _ECHO.search(buf, 0, _ECHO_BYTES)
+    if m is None:
+        return []
+    end = _ECHO_END.search(buf, m.end(), m.end() + _ECHO_BYTES)
+    stop = m.end() + _ECHO_BYTES if end is None else end.start()
+    return [int(x.group(1)) for x in _ECHO_SUBCASE.finditer(buf, m.end(), stop)]
+
+
 def _looks_like_data(line: bytes) -> bool:
     return (
         len(line) > _FIRST_FIELD
@@ -234,7 +251,7 @@ _PAIRS = (
 )
 _BAND = 1024  # point rows per band when the vectors are written into the mode-shape matrix
 _PAD = 128  # blank bytes after a block, so fixed-width windows never run past its end
-_SUBCASE_AT = re.compile(rb"SUBCASE +(\d+)")
+_SUBCASE_AT = re.compile(rb"SUBCASE +" + _INT)
 _WINDOW = 7  # lines above a header that may hold its EIGENVALUE = and label lines
 _NONE = np.iinfo(np.int64).min  # "no subcase printed" in the subcase arrays
 _WORD_CHAR = np.zeros(256, dtype=bool)  # \w for bytes

@@ -26,15 +26,15 @@ import numpy as np
 from ...errors import FortranFloatError, ReadError
 from .. import EigenTable, matching_table, same_eigenvalues
 from .._fortran import parse_float
-from ._scan import _EIGTAB, _VEC, _line_of, _lines_after, _page_context
+from ._scan import _EIGTAB, _INT, _VEC, _line_of, _lines_after, _page_context
 
 __all__ = ["F06EigenTable", "check_rows", "match_table", "parse_tables", "to_eigentable"]
 
-_ROW = re.compile(rb"^ *(\d+) +(\d+) +(.*?)\s*$")
+_ROW = re.compile(rb"^ *" + _INT + rb" +" + _INT + rb" +(.*?)\s*$")
 _HEAD_WORDS = (b"MODE", b"ORDER", b"NO.", b"NUMBER", b"EXTRACTION", b"MASS", b"FREQUENCY")
 _HEAD_LINES = 40  # at most this many lines between a title and its first row
 _SHOWN = re.compile(rb"\S")
-_ROOTS = re.compile(rb"NUMBER OF ROOTS FOUND \.+ +(\d+)")  # MSC's and NX's eigenvalue summary
+_ROOTS = re.compile(rb"NUMBER OF ROOTS FOUND \.+ +" + _INT)  # MSC's and NX's eigenvalue summary
 _SUMMARY_BYTES = 4000  # how far above a table its summary may be
 _FIELDS = ("eigenvalue", "radians", "cycles", "generalized mass", "generalized stiffness")
 

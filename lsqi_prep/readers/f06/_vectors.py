@@ -43,6 +43,7 @@ from ._scan import (
     _TYPE_NAMES,
     _lines_after,
     _Scan,
+    echoed_subcases,
     orphan_error,
     page_lines,
 )
@@ -432,7 +433,7 @@ def assemble(
     ``cut`` is the line of the file's last line with text when the file does not end as a
     run's listing does (no ``END OF JOB``): the vectors of the modes its tables list with
     generalized masses must then all be there (see :func:`finish`), and so must those of a
-    table printed after the last vector.
+    table printed after the last vector or labelled with a subcase that has no vector.
     """
     order: dict = {}
     for v, vec in enumerate(rows.vecs):
@@ -465,16 +466,43 @@ def assemble(
         )
     if cut is not None:
         last = max(v["pos"] for v in rows.vecs)
+        subcases = {v["subcase"] for v in rows.vecs}
         for t in tables:
-            if t["pos"] > last and any(r[5] != 0.0 for r in t["rows"]):
-                raise ReadError(
-                    f"the file ends at line {cut} with no END OF JOB, after the eigenvalue "
-                    f"table of line {t['line']} and before the vectors of its modes: expected "
-                    "them (a truncated file?)",
-                    path=name,
-                    line=cut,
+            if not any(r[5] != 0.0 for r in t["rows"]):
+                continue  # no root with a vector
+            if t["pos"] > last:
+                where = f"after the eigenvalue table of line {t['line']}, before its vectors"
+            elif t["label"] is not None and t["label"] not in subcases:
+                where = (
+                    f"and its eigenvalue table of line {t['line']} (subcase {t['label']}) lists "
+                    "modes with masses whose vectors are not in the file"
                 )
+            else:
+                continue
+            raise ReadError(
+                f"the file ends at line {cut} with no END OF JOB, {where}: expected them (a "
+                "truncated file?)",
+                path=name,
+                line=cut,
+            )
+        _later_subcases(rows.scan.buf, subcases, name, cut)
     return out
+
+
+def _later_subcases(buf, subcases: set, name: str, cut: int) -> None:
+    """Refuse a file cut short before subcases its case control echo lists after the first
+    one that has vectors (statics subcases before it have none; superelement runs print the
+    subcases in another order)."""
+    echoed = echoed_subcases(buf)
+    have = [i for i, sc in enumerate(echoed) if sc in subcases]
+    later = [sc for sc in echoed[have[0] + 1 :] if sc not in subcases] if have else []
+    if later:
+        raise ReadError(
+            f"the file ends at line {cut} with no END OF JOB, without the vectors of subcase(s) "
+            f"{listed(later)} of its case control: expected them (a truncated file?)",
+            path=name,
+            line=cut,
+        )
 
 
 def assemble_vectors(vectors: list[F06Vector], tables, name, prov, *, buckling=False, cut=None):

@@ -33,17 +33,17 @@ import numpy as np
 
 from ...errors import FortranFloatError, ReadError
 from .._fortran import parse_float
-from ._scan import _line_of
+from ._scan import _INT, _line_of
 from ._vectors import F06Vector
 
 __all__ = ["is_mystran", "read_vectors"]
 
-_OUTPUT = re.compile(rb"(?m)^ OUTPUT FOR EIGENVECTOR +(\d+) *\r?$")
-_SUBCASE = re.compile(rb"^ OUTPUT FOR SUBCASE +(\d+)")
+_OUTPUT = re.compile(rb"(?m)^ OUTPUT FOR EIGENVECTOR +" + _INT + rb" *\r?$")
+_SUBCASE = re.compile(rb"^ OUTPUT FOR SUBCASE +" + _INT)
 _TITLE = b"E I G E N V E C T O R"
 _SPACED = re.compile(rb"^ +[A-Z](?: {1,3}[A-Z])+ *$")  # a title in spaced capitals
 _COLUMNS = re.compile(rb"^ +GRID +COORD +T1 +T2 +T3 +R1 +R2 +R3")
-_POINT = re.compile(rb"^ +(\d+) +(-?\d+) +(\S.*?)\s*$")
+_POINT = re.compile(rb"^ +" + _INT + rb" +(-?\d{1,18}) +(\S.*?)\s*$")
 _HEAD = 8  # lines from OUTPUT FOR EIGENVECTOR to the column heads, at most
 _G = np.array(["G"], dtype="<U1")
 
