@@ -26,7 +26,6 @@ reader goes line by line.
 
 from __future__ import annotations
 
-import difflib
 import re
 
 import numpy as np
@@ -99,6 +98,8 @@ def read_vectors(buf, name: str, keep: np.ndarray | None) -> list[F06Vector]:
                 break
         line = _line_of(buf, m.start(), cache)
         if title != _TITLE:
+            import difflib  # here: only a section under another title needs it
+
             letters = bytes(c for c in title or b"" if 65 <= c <= 90)
             damaged = difflib.SequenceMatcher(None, b"EIGENVECTOR", letters).ratio() >= 0.85
             if not damaged and not (title is None and heads):
