@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -289,7 +290,7 @@ def test_describe_says_what_a_file_holds(tmp_path):
     deck = tmp_path / "deck.nas.txt"
     deck.write_text("BEGIN BULK\nGRID,1,,0.,0.,0.\nGRID,2,,1.,0.,0.\nENDDATA\n")
     assert readers.describe(deck).kind == "bulk"
-    csv = readers.describe("sample_fems/t000.csv")
+    csv = readers.describe(Path(__file__).parents[1] / "sample_fems" / "t000.csv")
     assert csv.kind == "modes" and csv.format == "csv" and csv.tables == ()
     with pytest.raises(ReadError, match="unrecognised format"):
         readers.describe(_sio("nothing to see here\n"))
