@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LsqiError
+from ..plotting import pyplot
 
 
 def plot_dispersions(view, path, *, title: str | None = None) -> Path:
@@ -23,15 +23,7 @@ def plot_dispersions(view, path, *, title: str | None = None) -> Path:
     LsqiError
         When matplotlib is not installed.
     """
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-    except ImportError as exc:  # pragma: no cover - exercised only without matplotlib
-        raise LsqiError(
-            "--plot needs matplotlib: install it (pip install 'lsqi-prep[plot]')"
-        ) from exc
+    plt = pyplot("--plot")
     names = [n for n, _ in view.models]
     times = np.array([t for _, t in view.models])
     k = max((view.mode_ids[n].size for n in names), default=0)

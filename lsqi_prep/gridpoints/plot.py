@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LsqiError
+from ..errors import SelectionError
+from ..plotting import pyplot
 
 
 def plot_selection(
@@ -46,20 +47,12 @@ def plot_selection(
     LsqiError
         When matplotlib is not installed.
     """
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-    except ImportError as exc:  # pragma: no cover - exercised only without matplotlib
-        raise LsqiError(
-            "plot_selection needs matplotlib: install it (pip install 'lsqi-prep[plot]')"
-        ) from exc
+    plt = pyplot("plot_selection")
 
     pids = np.asarray(point_ids, dtype=np.int64).reshape(-1)
     xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
     if xyz.shape[0] != pids.size:
-        raise LsqiError(f"xyz: expected {pids.size} rows (point_ids), found {xyz.shape[0]}")
+        raise SelectionError(f"xyz: expected {pids.size} rows (point_ids), found {xyz.shape[0]}")
     centred = xyz - xyz.mean(axis=0)
     _, _, vt = np.linalg.svd(centred, full_matrices=False)
     if axis_direction is None:

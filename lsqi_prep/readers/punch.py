@@ -49,20 +49,15 @@ time.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import io
-import mmap
-import os
 import re
-import threading
-import traceback
 
 import numpy as np
 
-from ..errors import ReadError, SelectionError, listed, shown
+from ..errors import ReadError, listed, shown
 from ..modeset import ModeSet, Provenance
-from . import register
+from . import point_filter, register
 from ._fortran import FortranFloatError, parse_char_matrix, parse_e18_words, parse_float
+from ._input import MappedInput
 
 #: Columns that hold data; 73-80 are the card counter.
 _DATA_COLS = 72
@@ -1019,24 +1014,10 @@ def _first_line(buf, lo: int, hi: int) -> str:
     return bytes(buf[lo : hi if end < 0 else end]).rstrip(b"\r").decode("latin-1")
 
 
-def _stream_pieces(source):
-    """Pieces (memoryviews) of a text buffer that end before a point line, so none splits a
-    mode's lines, each with the line after it (None at the end)."""
-    carry = b""
-    while text := source.read(_CHUNK_BYTES):
-        block = text.encode("latin-1", errors="replace")
-        buf = carry + block if carry else block
-        cut = _cut(buf)
-        carry = buf[cut:]
-        if cut:
-            yield memoryview(buf)[:cut], _first_line(buf, cut, len(buf))
-    if carry:
-        yield memoryview(carry), None
-
-
 def _map_pieces(buf):
-    """As :func:`_stream_pieces`, of a memory-mapped file: views of the map, cut where a
-    reading in blocks of ``_CHUNK_BYTES`` would cut them."""
+    """Pieces (memoryviews) of the file's bytes that end before a point line, so none splits a
+    mode's lines, each with the line after it (None at the end); views of the map, cut where
+    a reading in blocks of ``_CHUNK_BYTES`` would cut them."""
     n = len(buf)
     pos = block_end = 0
     while block_end < n:
@@ -1047,56 +1028,6 @@ def _map_pieces(buf):
             pos = cut
     if pos < n:
         yield memoryview(buf)[pos:n], None
-
-
-class _Mapped:
-    """A file memory-mapped, its SHA-256 computed on a second thread meanwhile (hashlib
-    releases the GIL on large buffers)."""
-
-    def __init__(self, path):
-        self._file = open(path, "rb")
-        self.map = None
-        self._sha = hashlib.sha256()
-        if os.fstat(self._file.fileno()).st_size:
-            self.map = mmap.mmap(self._file.fileno(), 0, access=mmap.ACCESS_READ)
-        self._thread = threading.Thread(target=self._hash, daemon=True)
-        self._thread.start()
-
-    def _hash(self):
-        if self.map is not None:
-            self._sha.update(self.map)
-
-    def pieces(self):
-        return _map_pieces(self.map) if self.map is not None else iter(())
-
-    def sha256(self) -> str:
-        self._thread.join()
-        return self._sha.hexdigest()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if tb is not None:
-            # The frames of an error hold views of the map: drop their locals so that the map
-            # can be closed.
-            traceback.clear_frames(tb)
-        self._thread.join()
-        if self.map is not None:
-            try:
-                self.map.close()
-            except BufferError:
-                pass  # a view is still alive somewhere: the map closes when it goes
-        self._file.close()
-
-
-def _keep(points) -> np.ndarray | None:
-    if points is None:
-        return None
-    a = np.asarray(points if isinstance(points, np.ndarray) else list(points))
-    if a.size and a.dtype.kind not in "iu":
-        raise SelectionError(f"points: expected integer point ids, found dtype {a.dtype}")
-    return np.unique(a.astype(np.int64).reshape(-1))
 
 
 def read(source, *, points=None) -> list[ModeSet]:
@@ -1123,23 +1054,14 @@ def read(source, *, points=None) -> list[ModeSet]:
         Naming the file and line: complex or SORT2 eigenvectors, a truncated block, a field
         that is not a number, a missing ``-CONT-`` line, or modes whose points differ.
     """
-    keep = _keep(points)
-    if isinstance(source, io.TextIOBase):
-        name = getattr(source, "name", "<stream>")
-    else:
-        name = str(source)
-    parser = _Parser(str(name), keep)
-    if isinstance(source, io.TextIOBase):
-        for piece, after in _stream_pieces(source):
+    keep = point_filter(points)
+    with MappedInput(source) as inp:
+        parser = _Parser(inp.name, keep)
+        for piece, after in _map_pieces(inp.buf):
             parser.feed(piece, after)
-        digest = ""
-    else:
-        with _Mapped(source) as f:
-            for piece, after in f.pieces():
-                parser.feed(piece, after)
-                del piece  # no view of the map may outlive the loop
-            digest = f.sha256()
-    return parser.finish(Provenance(str(name), digest, "punch"))
+            del piece  # no view of the map may outlive the loop
+        digest = inp.sha256
+    return parser.finish(Provenance(inp.name, digest, "punch"))
 
 
 _SNIFF_TITLE = re.compile(r"^\$TITLE\s*=", re.MULTILINE)

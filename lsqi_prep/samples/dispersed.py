@@ -120,14 +120,7 @@ def _manifest(ids: list[int], models: list[generate.SampleModel]) -> str:
         "components: [2, 3]",
         "transitions:",
     ]
-    i_stage = next(i for i, m in enumerate(models) if m.stick.staged)
-    for i in range(len(models) - 1):
-        a, b = models[i], models[i + 1]
-        extra = ""
-        if i + 1 == i_stage:
-            extra = f", energy_retention: {generate.staging_energy_retention(a)}"
-        lines.append(f"  - {{from: {a.name}, to: {b.name}{extra}}}")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + generate.transition_lines(models)) + "\n"
 
 
 def generate_dispersions(

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..readers import csv as csv_format
 from . import fem, nastran, strapon_files, vehicle
-from .model import CSV_DIGITS, SampleModel, solve
+from .model import CSV_DIGITS, SampleModel, size_rows, solve
 
 __all__ = ["CSV_DIGITS", "STRAPON_DIR", "SampleModel", "generate", "sample_model"]
 
@@ -130,14 +130,21 @@ def _manifest(models: list[SampleModel], source: str = "f06", companion: str | N
         "# Sequential; at staging only the upper stage's share of the energy is kept.",
         "transitions:",
     ]
+    return "\n".join(lines + transition_lines(models)) + "\n"
+
+
+def transition_lines(models: list[SampleModel]) -> list[str]:
+    """The manifest's ``transitions:`` items: sequential, and at staging only the upper
+    stage's share of the energy kept (:func:`staging_energy_retention`)."""
     i_stage = next(i for i, m in enumerate(models) if m.stick.staged)
+    out = []
     for i in range(len(models) - 1):
         a, b = models[i], models[i + 1]
         extra = ""
         if i + 1 == i_stage:
             extra = f", energy_retention: {staging_energy_retention(a)}"
-        lines.append(f"  - {{from: {a.name}, to: {b.name}{extra}}}")
-    return "\n".join(lines) + "\n"
+        out.append(f"  - {{from: {a.name}, to: {b.name}{extra}}}")
+    return out
 
 
 def _fmt_hz(f: float) -> str:
@@ -258,10 +265,7 @@ def _readme(models: list[SampleModel], sizes: dict[str, int]) -> str:
         "| file | bytes |",
         "|---|---|",
     ]
-    for name in sorted(sizes):
-        out.append(f"| {name} | {sizes[name]} |")
-    out.append(f"| total (without this README) | {sum(sizes.values())} |")
-    return "\n".join(out) + "\n"
+    return "\n".join(out + size_rows(sizes)) + "\n"
 
 
 def generate(directory: str | Path) -> list[Path]:

@@ -82,3 +82,9 @@ def solve(stick, n_modes: int, *, name: str, label: str, time: float) -> SampleM
         normalization="mass",
     )
     return SampleModel(name, label, float(time), stick, asm, lam, phi, ms)
+
+
+def size_rows(sizes: dict[str, int]) -> list[str]:
+    """The rows of a sample README's table of file sizes, and its total."""
+    rows = [f"| {name} | {sizes[name]} |" for name in sorted(sizes)]
+    return rows + [f"| total (without this README) | {sum(sizes.values())} |"]

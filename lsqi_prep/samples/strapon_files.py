@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ..readers import csv as csv_format
 from . import fem, nastran, strapon
-from .model import CSV_DIGITS, SampleModel, solve
+from .model import CSV_DIGITS, SampleModel, size_rows, solve
 
 #: Flight times, s: boosters attached up to 100 s, the core to 200 s, then the upper stage.
 TIMES = (0.0, 50.0, 100.0, 102.0, 150.0, 200.0, 202.0, 260.0)
@@ -280,10 +280,7 @@ def _readme(models: list[SampleModel], sizes: dict[str, int]) -> str:
         "| file | bytes |",
         "|---|---|",
     ]
-    for name in sorted(sizes):
-        out.append(f"| {name} | {sizes[name]} |")
-    out.append(f"| total (without this README) | {sum(sizes.values())} |")
-    return "\n".join(out) + "\n"
+    return "\n".join(out + size_rows(sizes)) + "\n"
 
 
 def generate(directory: str | Path) -> list[Path]:

@@ -1,0 +1,26 @@
+"""matplotlib for the PNG plots (``pick --plot``, ``check --plot``), imported when a plot is
+drawn: it is the optional ``plot`` extra, and importing it costs start-up time."""
+
+from __future__ import annotations
+
+from .errors import LsqiError
+
+
+def pyplot(what: str):
+    """``matplotlib.pyplot`` with the non-interactive Agg backend.
+
+    Raises
+    ------
+    LsqiError
+        When matplotlib is not installed, naming ``what`` needs it.
+    """
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+    except ImportError as exc:  # pragma: no cover - exercised only without matplotlib
+        raise LsqiError(
+            f"{what} needs matplotlib: install it (pip install 'lsqi-prep[plot]')"
+        ) from exc
+    return plt
