@@ -25,7 +25,7 @@ import numpy as np
 
 from ..readers import csv as csv_format
 from . import fem, nastran, strapon_files, vehicle
-from .model import CSV_DIGITS, SampleModel, size_rows, solve
+from .model import CSV_DIGITS, SampleModel, model_name, size_rows, solve
 
 __all__ = ["CSV_DIGITS", "STRAPON_DIR", "SampleModel", "generate", "sample_model"]
 
@@ -46,10 +46,6 @@ MANIFESTS = {
 TITLE = "LSQI-PREP SAMPLE LAUNCH VEHICLE"
 #: Where the strap-on booster vehicle goes, under the sample directory.
 STRAPON_DIR = "boosters"
-
-
-def model_name(t: float) -> str:
-    return f"t{int(round(t)):03d}"
 
 
 def model_label(t: float) -> str:

@@ -84,6 +84,11 @@ def solve(stick, n_modes: int, *, name: str, label: str, time: float) -> SampleM
     return SampleModel(name, label, float(time), stick, asm, lam, phi, ms)
 
 
+def model_name(t: float) -> str:
+    """A sample model's name from its flight time: ``t060``."""
+    return f"t{int(round(t)):03d}"
+
+
 def size_rows(sizes: dict[str, int]) -> list[str]:
     """The rows of a sample README's table of file sizes, and its total."""
     rows = [f"| {name} | {sizes[name]} |" for name in sorted(sizes)]

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ..readers import csv as csv_format
 from . import fem, nastran, strapon
-from .model import CSV_DIGITS, SampleModel, size_rows, solve
+from .model import CSV_DIGITS, SampleModel, model_name, size_rows, solve
 
 #: Flight times, s: boosters attached up to 100 s, the core to 200 s, then the upper stage.
 TIMES = (0.0, 50.0, 100.0, 102.0, 150.0, 200.0, 202.0, 260.0)
@@ -43,10 +43,6 @@ SEGMENTS = (
     ("core", 102.0, "booster separation"),
     ("upper stage", 202.0, "core separation"),
 )
-
-
-def model_name(t: float) -> str:
-    return f"t{int(round(t)):03d}"
 
 
 def model_label(t: float) -> str:
