@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -21,6 +22,8 @@ from lsqi_prep.errors import LsqiError
 from lsqi_prep.table.schema import parse_version
 
 from .test_table import TableTransition, make_content, make_model, set_factors, write_table
+
+ROOT = Path(__file__).resolve().parents[1]
 
 EPS = 2.220446049250313e-16
 
@@ -103,9 +106,14 @@ def guide_solve(c, s, beta, alpha):
 def guide_apply(f: h5py.File, src: str, dst: str, method: str, rho, eta0, eta_dot0) -> dict:
     """Sections 2, 3, 5 and 6 for one state."""
     gs, gd = f["models"][src], f["models"][dst]
-    rows = {tuple(x): i for i, x in enumerate(gs["dofs"][()].tolist())}
+    # Section 2, steps 1-2: the source's fit rows, then its transfer rows (since 1.1.0).
+    dofs, shapes = gs["dofs"][()], gs["shapes"][()]
+    if "transfer_dofs" in gs:
+        dofs = np.vstack([dofs, gs["transfer_dofs"][()]])
+        shapes = np.vstack([shapes, gs["transfer_shapes"][()]])
+    rows = {tuple(x): i for i, x in enumerate(dofs.tolist())}
     r = [rows[tuple(x)] for x in gd["dofs"][()].tolist()]  # every target DOF is in the source
-    s_rows = gs["shapes"][()][r]
+    s_rows = shapes[r]
     disp = {n: gd["displacement"][n][()] for n in ("U", "c", "s", "X")}
     vel = {n: gd["velocity"][n][()] for n in ("U", "c", "s", "X")}
     W_disp, W_vel = disp["U"].T @ s_rows, vel["U"].T @ s_rows
@@ -335,3 +343,29 @@ def test_the_guide_on_the_sample_set_with_rigid_modes_kept(tmp_path):
                     assert np.max(np.abs(mine - theirs)) <= 1e-12 * scale, (src, dst, method)
                 d = res.diagnostics
                 assert g["case"] == (d.displacement_case, d.velocity_case)
+
+
+def test_the_guide_across_separations_with_transfer_rows(tmp_path):
+    """The strap-on vehicle fits each flight segment on its own gridpoints: across a
+    separation the target's fit DOFs are among the source's transfer rows (section 2)."""
+    from lsqi_prep.build import build_table
+    from lsqi_prep.manifest import load_manifest
+
+    path = tmp_path / "boosters.h5"
+    build_table(load_manifest(ROOT / "sample_fems" / "boosters" / "manifest.yaml"), path)
+    table = runtime.load(path)
+    rng = np.random.default_rng(11)
+    used_transfer = 0
+    with h5py.File(path, "r") as f:
+        for src, dst, _ in table.transitions:
+            own = {tuple(x) for x in f["models"][src]["dofs"][()].tolist()}
+            used_transfer += not {tuple(x) for x in f["models"][dst]["dofs"][()].tolist()} <= own
+            k = table.model(src).n_modes
+            eta, eta_dot = rng.standard_normal(k) * 1e-2, rng.standard_normal(k) * 1e-1
+            for method in ("lsqi", "pinv", "zero"):
+                g = guide_apply(f, src, dst, method, None, eta, eta_dot)
+                res = table.transition(src, dst, method=method).apply(eta, eta_dot)
+                for mine, theirs in ((g["x"], res.eta), (g["xd"], res.eta_dot)):
+                    scale = max(np.max(np.abs(theirs)), 1e-300)
+                    assert np.max(np.abs(mine - theirs)) <= 1e-12 * scale, (src, dst, method)
+    assert used_transfer >= 2  # booster and core separation
