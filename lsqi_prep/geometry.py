@@ -280,6 +280,9 @@ class Geometry:
         Superelement ids (0 for the residual).
     files : tuple of str
         The files read (the top file first, then includes), ``"<stream>"`` for a buffer.
+    sha256 : tuple of str
+        Hex digest of each of ``files``' bytes as read ("" for a buffer); empty when not
+        known.
     unresolved_frames : mapping int -> str
         Frames defined in the source but not resolvable and not needed by any grid (a CORD1x
         whose grids are absent), with the reason.
@@ -294,6 +297,7 @@ class Geometry:
     seid: np.ndarray | None = None
     files: tuple[str, ...] = ()
     unresolved_frames: Mapping[int, str] = dataclasses.field(default_factory=dict)
+    sha256: tuple[str, ...] = ()
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -332,6 +336,12 @@ class Geometry:
             set_(self, name, frozen(v))
         set_(self, "frames", types.MappingProxyType(frames))
         set_(self, "files", tuple(str(f) for f in self.files))
+        set_(self, "sha256", tuple(str(d) for d in self.sha256))
+        if self.sha256 and len(self.sha256) != len(self.files):
+            raise RecordError(
+                f"sha256: expected one digest per file ({len(self.files)}), "
+                f"found {len(self.sha256)}"
+            )
         set_(self, "unresolved_frames", types.MappingProxyType(dict(self.unresolved_frames)))
 
     def __reduce__(self):

@@ -7,18 +7,26 @@ choices the manifest makes for it.  :func:`prepare_in_order` is that preparation
 in flight order (``modes: {track: true}`` follows the previous model of the same segment);
 build, pick and check all load through here, so a file is never read twice by one command and
 every command prepares a model the same way.
+
+A geometry deck that several models share (every dispersion of a dispersed set, or flight
+times of one vehicle) is parsed once per process: :func:`read_deck` keeps the last decks it
+parsed and hands one back only while every file it was read from (the deck and its INCLUDEs)
+has the same SHA-256 (hashing runs some hundred times faster than parsing the bulk data).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import threading
+from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
 
 import numpy as np
 
 from .geometry import Geometry
 from .manifest import Manifest, ModelSpec
-from .modeset import ModeSet
+from .modeset import ModeSet, file_sha256
 from .prepare import FitRegion, PreparedModel, prepare_model
 from .readers import pick_subcase, read_eigenvalues, read_file
 from .readers.bdf import read_geometry
@@ -90,6 +98,65 @@ def fit_region(man: Manifest, name: str) -> FitRegion:
     return FitRegion(tuple(man.components), man.gridpoints_for(name).pool())
 
 
+#: Grid points of the parsed decks :func:`read_deck` keeps (the oldest are let go beyond it).
+DECK_POINTS = 1_000_000
+
+
+class _Decks:
+    """Parsed geometry decks by resolved path (each knows the digests of the files it was
+    read from, :attr:`~lsqi_prep.geometry.Geometry.sha256`); at most :data:`DECK_POINTS`
+    grid points in all, least recently used let go first.  Safe across threads (a Dask
+    worker may run tasks on several)."""
+
+    def __init__(self, max_points: int):
+        self.max_points = max_points
+        self._kept: OrderedDict = OrderedDict()  # resolved path -> Geometry
+        self._lock = threading.Lock()
+
+    def read(self, path) -> Geometry:
+        key = str(Path(path).resolve())
+        with self._lock:
+            kept = self._kept.get(key)
+        if kept is not None and all(
+            _digest(f) == d for f, d in zip(kept.files, kept.sha256, strict=True)
+        ):
+            with self._lock:
+                if key in self._kept:
+                    self._kept.move_to_end(key)
+            return kept
+        geometry = read_geometry(path)
+        if geometry.point_ids.size <= self.max_points:
+            with self._lock:
+                self._kept[key] = geometry
+                self._kept.move_to_end(key)
+                while sum(g.point_ids.size for g in self._kept.values()) > self.max_points:
+                    self._kept.popitem(last=False)
+        return geometry
+
+
+def _digest(path) -> str | None:
+    """SHA-256 of the file, None when it cannot be read (then it matches no kept deck)."""
+    try:
+        return file_sha256(path)
+    except OSError:
+        return None
+
+
+_DECKS = _Decks(DECK_POINTS)
+
+
+def read_deck(path) -> Geometry:
+    """The geometry of the deck at ``path`` (:func:`lsqi_prep.readers.bdf.read_geometry`),
+    parsed once while its files stay the same (see the module docstring).
+
+    Raises
+    ------
+    ReadError
+        From the reader, naming the file and line.
+    """
+    return _DECKS.read(path)
+
+
 def read_model_files(spec: ModelSpec, points=None) -> ModelFiles:
     """Read a model's source, companion eigenvalues and geometry, each once.
 
@@ -108,7 +175,7 @@ def read_model_files(spec: ModelSpec, points=None) -> ModelFiles:
     companion = None
     if spec.eigenvalues is not None:
         companion = tuple(read_eigenvalues(spec.eigenvalues))
-    geometry = None if spec.geometry is None else read_geometry(spec.geometry)
+    geometry = None if spec.geometry is None else read_deck(spec.geometry)
     return ModelFiles(spec, contents.format, contents.sets, contents.tables, companion, geometry)
 
 

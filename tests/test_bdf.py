@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import io
 import math
 import re
@@ -445,10 +446,14 @@ def test_includes_relative_nested_and_split_names(tmp_path, monkeypatch):
     # ENDDATA in the nested include ends the bulk data: grids 4 and 5 are after it.
     assert g.point_ids.tolist() == [1, 2, 3]
     assert [Path(f).name for f in g.files] == ["top.dat", "grids.inc", "more grids.blk"]
+    # The digest of each file's bytes, as read.
+    assert g.sha256 == tuple(hashlib.sha256(Path(f).read_bytes()).hexdigest() for f in g.files)
     # A buffer resolves relative to the working directory.
     monkeypatch.chdir(tmp_path)
     g = geo("INCLUDE 'sub/grids.inc'\n")
     assert g.point_ids.tolist() == [2, 3]
+    assert g.sha256[0] == ""
+    assert g.sha256[1] == hashlib.sha256((sub / "grids.inc").read_bytes()).hexdigest()
 
 
 def test_include_errors(tmp_path):

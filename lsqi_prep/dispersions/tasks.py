@@ -14,7 +14,6 @@ to the task alone (the thread limit with threadpoolctl, the time as the table's
 from __future__ import annotations
 
 import dataclasses
-import gc
 import hashlib
 import json
 import os
@@ -202,9 +201,6 @@ def build_dispersion(task: DispersionTask) -> DispersionResult:
                 gridpoints=task.gridpoints,
                 created_utc=task.settings.created_utc,
             )
-            # h5py objects a profiler's stack frames still hold are let go now, not at some
-            # later point of a long-lived worker.
-            gc.collect()
         known = {
             str(spec.source): m["source_sha256"]
             for spec, m in zip(man.models, summary.models, strict=True)

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
+import hashlib
 import io
 import math
 import os
@@ -79,11 +80,14 @@ _LARGE_STOPS = (8, 24, 40, 56, 72, 80)
 @dataclasses.dataclass
 class _State:
     files: list
+    digests: list
     ended: bool = False
 
 
-def _read_text(path: Path) -> str:
+def _read_text(path: Path, digests: list) -> str:
+    """The file's text; its SHA-256 is appended to ``digests``."""
     data = path.read_bytes()
+    digests.append(hashlib.sha256(data).hexdigest())
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:
@@ -142,7 +146,7 @@ def _lines(
                 path = base / Path(name.replace("\\", "/"))
             try:
                 resolved = path.resolve()
-                sub = _read_text(path)
+                sub = _read_text(path, state.digests)
             except OSError as e:
                 raise ReadError(
                     f"INCLUDE '{name}': cannot read {path}: {e.strerror or e}",
@@ -579,7 +583,7 @@ def _resolve(specs: dict[int, _FrameSpec], grids: dict[int, _Grid], unsupported)
     return frames, unres
 
 
-def _build(cards, files) -> Geometry:
+def _build(cards, files, digests) -> Geometry:
     grids, specs, unsupported = _collect(cards)
     frames, unres = _resolve(specs, grids, unsupported)
     ids = np.array(sorted(grids), dtype=np.int64)
@@ -614,6 +618,7 @@ def _build(cards, files) -> Geometry:
         seid=seid,
         files=tuple(files),
         unresolved_frames=skipped,
+        sha256=tuple(digests),
     )
 
 
@@ -640,14 +645,16 @@ def read_geometry(source: Source) -> Geometry:
         frame references, degenerate frame points, an unreadable INCLUDE, or a deck with
         case control but no BEGIN BULK.
     """
+    digests: list = []
     if isinstance(source, io.TextIOBase):
         label = getattr(source, "name", "<stream>")
         text, base = source.read(), Path.cwd()
+        digests.append("")
     else:
         path = Path(source)
         label = str(source)
         try:
-            text = _read_text(path)
+            text = _read_text(path, digests)
         except OSError as e:
             raise ReadError(f"cannot read the deck: {e.strerror or e}", path=label) from None
         base = path.parent
@@ -662,7 +669,7 @@ def read_geometry(source: Source) -> Geometry:
                 path=label,
                 line=line,
             )
-    state = _State(files=[label])
+    state = _State(files=[label], digests=digests)
     stack = () if isinstance(source, io.TextIOBase) else (Path(source).resolve(),)
     cards = _cards(_lines(text, label, base, state, stack, True))
     if bulk and not state.ended:
@@ -675,4 +682,4 @@ def read_geometry(source: Source) -> Geometry:
             path=label,
             line=text.count("\n") + (not text.endswith("\n")),
         )
-    return _build(cards, state.files)
+    return _build(cards, state.files, state.digests)
