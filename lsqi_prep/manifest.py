@@ -93,7 +93,9 @@ event.  A model before the first named segment belongs to the top-level choices.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import hashlib
 import io
 import math
@@ -601,11 +603,23 @@ def load_manifest(path) -> Manifest:
     return _parse(path, read_text(path, "manifest", ManifestError))
 
 
+@functools.lru_cache(maxsize=8)
+def _parsed_yaml(name: str, text: str) -> tuple:
+    return load_yaml(io.StringIO(text), name=name)
+
+
+def _yaml(name: str, text: str) -> tuple:
+    """``load_yaml`` of the text, parsed once per process: every dispersion of a set expands
+    the same text (a copy each, so no expansion sees another's values)."""
+    data, lines = _parsed_yaml(name, text)
+    return copy.deepcopy(data), dict(lines)
+
+
 def _parse(path: Path, text: str, dispersion=None, folder: Path | None = None) -> Manifest:
     """The manifest in ``text``; with ``dispersion``, that dispersion's files.  Paths are
     relative to ``folder`` (default: the manifest's own)."""
     name = str(path)
-    data, lines = load_yaml(io.StringIO(text), name=name)
+    data, lines = _yaml(name, text)
     ctx = _Ctx(name, lines)
     # Absolute, so that every model path means the same in a worker process on another
     # folder and a table's provenance does not depend on where the build ran.

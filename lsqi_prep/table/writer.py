@@ -365,18 +365,39 @@ def _create_dataset(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool,
     # Every dataset is chunked, because fletcher32 (and the filters) exist only for chunked
     # layout; a small dataset is one chunk covering all of it.  The fill value is one no data
     # can take, so that a chunk HDF5 cannot find shows (layout.FILL).
-    if arr.nbytes <= SINGLE_CHUNK_BYTES and arr.size:
-        chunks = arr.shape
-    else:
-        chunks = True  # h5py's choice; it also handles empty datasets
+    if arr.size and arr.nbytes <= SINGLE_CHUNK_BYTES and arr.dtype.kind in "iuf":
+        _single_chunk(grp, name, arr, compress, fill)
+        return
+    # Text, empty and large datasets: h5py's choices (its chunk guess for the latter two).
     opts = {"compression": "gzip", "compression_opts": _GZIP_LEVEL, "shuffle": True}
     ds = grp.create_dataset(
         name,
         data=arr,
-        chunks=chunks,
+        chunks=arr.shape if arr.size and arr.nbytes <= SINGLE_CHUNK_BYTES else True,
         fletcher32=True,
         fillvalue=fill,
         track_times=False,
         **(opts if compress else {}),
     )
     ds.id.close()
+
+
+def _single_chunk(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool, fill) -> None:
+    """A numeric dataset of one chunk, through HDF5's own calls: the objects and the bytes
+    ``create_dataset`` makes with the options above, without its argument handling (a table
+    has some twenty datasets a model)."""
+    dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+    dcpl.set_chunk(arr.shape)
+    if compress:
+        dcpl.set_shuffle()
+        dcpl.set_deflate(_GZIP_LEVEL)
+    dcpl.set_fletcher32()
+    dcpl.set_fill_value(np.array(fill))
+    dcpl.set_obj_track_times(False)
+    tid = h5py.h5t.py_create(arr.dtype, logical=1)
+    space = h5py.h5s.create_simple(arr.shape)
+    dsid = h5py.h5d.create(grp.id, name.encode("ascii"), tid, space, dcpl=dcpl)
+    try:
+        dsid.write(h5py.h5s.ALL, h5py.h5s.ALL, arr)
+    finally:
+        dsid.close()
