@@ -343,20 +343,29 @@ def test_not_a_table_is_refused(tmp_path):
 # ---------------------------------------------------------------- corruption
 
 
-@pytest.mark.parametrize("compress", [True, False])
-def test_flipped_bytes_are_detected(tmp_path, compress):
+@pytest.mark.parametrize(
+    "compress, name, filters",
+    [
+        (True, "shapes", ["fletcher32"]),  # float64: gzip would shrink it by under 10 %
+        (True, "dofs", ["shuffle", "gzip", "fletcher32"]),
+        (False, "dofs", ["fletcher32"]),
+    ],
+)
+def test_flipped_bytes_are_detected(tmp_path, compress, name, filters):
     path = write_table(tmp_path / "t.h5", make_content(), compress=compress)
     with h5py.File(path, "r") as f:
-        info = f["models/maxq/shapes"].id.get_chunk_info(0)
+        ds = f[f"models/maxq/{name}"]
+        assert list(ds._filters) == filters
+        info = ds.id.get_chunk_info(0)
     with open(path, "r+b") as fh:
         fh.seek(info.byte_offset + info.size // 2)
         byte = fh.read(1)
         fh.seek(-1, os.SEEK_CUR)
         fh.write(bytes([byte[0] ^ 0xFF]))
-    with pytest.raises(TableError, match=r"/models/maxq/shapes.*fletcher32 checksum"):
+    with pytest.raises(TableError, match=rf"/models/maxq/{name}.*fletcher32 checksum"):
         read_table(path)
     findings = [x for x in validate_table(path) if x.severity == "error"]
-    assert [(x.code, x.path) for x in findings] == [("checksum", "/models/maxq/shapes")]
+    assert [(x.code, x.path) for x in findings] == [("checksum", f"/models/maxq/{name}")]
 
 
 # ---------------------------------------------------------------- atomic writes

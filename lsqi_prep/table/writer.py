@@ -81,7 +81,10 @@ def write_table(
     schema : Schema, optional
         Default: the format-1 layout.
     compress : bool
-        gzip + shuffle on every dataset (fletcher32 is always on).
+        gzip + shuffle on the integer and text datasets (fletcher32 is always on).  The
+        float64 datasets are stored with fletcher32 only: mode shapes and factors have
+        full-precision mantissas that gzip shrinks by under 10 %, at more CPU than the rest of
+        the write together, and a reader then has nothing to inflate.
     warnings : list, optional
         Receives the content's findings that are not errors (what ``validate`` would report
         as warnings), for the caller to show.
@@ -377,7 +380,7 @@ def _create_dataset(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool,
         fletcher32=True,
         fillvalue=fill,
         track_times=False,
-        **(opts if compress else {}),
+        **(opts if compress and arr.dtype.kind != "f" else {}),
     )
     ds.id.close()
 
@@ -388,7 +391,7 @@ def _single_chunk(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool, f
     has some twenty datasets a model)."""
     dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
     dcpl.set_chunk(arr.shape)
-    if compress:
+    if compress and arr.dtype.kind != "f":
         dcpl.set_shuffle()
         dcpl.set_deflate(_GZIP_LEVEL)
     dcpl.set_fletcher32()
