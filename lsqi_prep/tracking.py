@@ -16,11 +16,19 @@ import dataclasses
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
 from .modeset import ModeSet
 
 __all__ = ["Tracking", "common_dofs", "follow_modes", "mac_matrix", "track_modes"]
+
+
+def _assignment(mac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of the assignment maximizing the summed MAC."""
+    # scipy.optimize takes a fifth of a second to import; only tracking needs it, and a
+    # worker process of a dispersed build starts faster without it.
+    from scipy.optimize import linear_sum_assignment
+
+    return linear_sum_assignment(mac, maximize=True)
 
 
 def common_dofs(a: ModeSet, b: ModeSet) -> np.ndarray:
@@ -70,7 +78,7 @@ def follow_modes(reference: ModeSet, candidates: ModeSet, dofs: np.ndarray):
             f"{candidates.n_modes}"
         )
     mac = mac_matrix(reference.restrict(dofs).shapes, candidates.restrict(dofs).shapes)
-    rows, cols = scipy.optimize.linear_sum_assignment(mac, maximize=True)
+    rows, cols = _assignment(mac)
     index = np.empty(reference.n_modes, dtype=np.int64)
     index[rows] = cols
     return index, mac[np.arange(reference.n_modes), index]
@@ -149,7 +157,7 @@ def track_modes(
     pa = src.restrict(dofs).shapes
     pb = dst.restrict(dofs).shapes
     mac = mac_matrix(pa, pb)
-    rows, cols = scipy.optimize.linear_sum_assignment(mac, maximize=True)
+    rows, cols = _assignment(mac)
     assigned = dict(zip(rows.tolist(), cols.tolist(), strict=True))
     ok = {i: j for i, j in assigned.items() if mac[i, j] >= mac_match}
 

@@ -1,4 +1,8 @@
-"""``build`` and ``validate``: write a lookup table from a manifest, and check one."""
+"""``build`` and ``validate``: write a lookup table from a manifest, and check one.
+
+The build's modules (numpy, scipy, h5py) are imported when a command runs: a dispersed build
+starts its workers first, so they import them while this process does.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +12,7 @@ import time
 import click
 
 from ..atomic import output_lock
-from ..build import build_table
 from ..manifest import load_manifest
-from ..table import validate_table
 from ._common import (
     EXIT_FINDINGS,
     EXIT_OK,
@@ -166,6 +168,8 @@ def build(manifest, output, progress, quiet, jobs, scheduler, resume):
                 f"'dispersions' ({manifest} builds one table)"
             )
         refuse_overwriting_inputs(output, man.inputs(), "-o")
+        from ..build import build_table
+
         show = terminal if progress is None else progress
         with output_lock(output):  # a second build of this output is refused, not raced
             summary = build_table(
@@ -173,11 +177,14 @@ def build(manifest, output, progress, quiet, jobs, scheduler, resume):
             )
         click.echo(build_text(summary))
         return
-    from ..dispersions.batch import build_set
     from ..dispersions.engines import make_engine
 
+    # The engine first: its workers start (and import the build's modules) while this
+    # process imports them too.
     engine = make_engine(jobs, scheduler)
     try:
+        from ..dispersions.batch import build_set
+
         show = not quiet and (progress is None or progress)
         summary = build_set(
             man,
@@ -198,6 +205,8 @@ def build(manifest, output, progress, quiet, jobs, scheduler, resume):
 @guarded
 def validate(table, as_json):
     """Check a table: schema, checksums, factor identities (exit 1 on findings)."""
+    from ..table import validate_table
+
     findings = validate_table(table)
     errors = [f for f in findings if f.severity == "error"]
     if as_json:

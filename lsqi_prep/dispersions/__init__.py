@@ -3,6 +3,7 @@
 - :mod:`.index`: the ``index.json`` layout (written by the batch, read by the runtime)
 - :mod:`.tasks`: the pure work of one dispersion, picklable in and out
 - :mod:`.engines`: in-process, local process pool, Dask cluster
+- :mod:`.worker`: what a worker needs before its first task (imported where workers start)
 - :mod:`.batch`: the coordinator (joint gridpoints, the tasks, the index)
 - :mod:`.view`: the check's dispersion view (spread, swaps, outliers across dispersions)
 """

@@ -9,12 +9,17 @@ of :mod:`.tasks`: picklable in and out.
 from __future__ import annotations
 
 import concurrent.futures
+import importlib
 import itertools
 import multiprocessing
+import multiprocessing.forkserver
 import os
 from collections.abc import Callable, Iterable, Iterator
 
 from ..errors import LsqiError
+
+#: Imported by every worker before its first task (:mod:`.worker`).
+WORKER = "lsqi_prep.dispersions.worker"
 
 
 def available_cores() -> int:
@@ -42,8 +47,11 @@ class SerialEngine:
 class ProcessEngine:
     """A local pool of ``jobs`` worker processes (the default engine).
 
-    Workers are forked from a small server process (``forkserver``) that has imported the
-    task module once, so a worker starts in milliseconds and holds no state of the coordinator.
+    Workers are forked from a small server process (``forkserver``) that has made ready what a
+    worker needs (:mod:`.worker`) once, so a worker starts in milliseconds and holds no state
+    of the coordinator.  The server starts here and imports while the coordinator goes on
+    (create the engine before importing the build's modules, and the two imports run side by
+    side).
     """
 
     name = "process pool"
@@ -55,7 +63,8 @@ class ProcessEngine:
         method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else None
         ctx = multiprocessing.get_context(method)
         if method == "forkserver":
-            ctx.set_forkserver_preload(["lsqi_prep.dispersions.tasks"])
+            ctx.set_forkserver_preload([WORKER])
+            multiprocessing.forkserver.ensure_running()
         self._pool = concurrent.futures.ProcessPoolExecutor(jobs, mp_context=ctx)
 
     def map(self, fn: Callable, tasks: Iterable) -> Iterator[tuple]:
@@ -108,6 +117,11 @@ class DaskEngine:
         threads = self._client.nthreads()
         self.workers = max(1, sum(threads.values()))
         self.address = address
+        # Each worker gets ready now, while the coordinator imports the build's modules too (a
+        # worker that is ready already returns at once).
+        self._warm = [
+            self._client.submit(_prepare_worker, workers=[w], pure=False) for w in threads
+        ]
 
     def map(self, fn: Callable, tasks: Iterable) -> Iterator[tuple]:
         pending: dict = {}
@@ -132,7 +146,13 @@ class DaskEngine:
             yield task, result
 
     def close(self) -> None:
+        for fut in self._warm:
+            fut.release()
         self._client.close()
+
+
+def _prepare_worker() -> None:
+    importlib.import_module(WORKER)
 
 
 def make_engine(jobs: int | None = None, scheduler: str | None = None):

@@ -206,9 +206,14 @@ def _default_schema() -> Schema:
     return _load_schema(Path(SCHEMA_PATH))
 
 
+#: libyaml's parser when PyYAML has it (ten times faster, the same documents): every process
+#: that writes or reads a table parses the schema first.
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def _load_schema(path: Path) -> Schema:
     try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
+        raw = yaml.load(path.read_text(encoding="utf-8"), Loader=_LOADER)
     except (OSError, yaml.YAMLError) as exc:
         raise TableError(f"{path}: cannot read the table schema: {exc}") from exc
     return _parse(raw, str(path))
