@@ -98,6 +98,15 @@ def fit_region(man: Manifest, name: str) -> FitRegion:
     return FitRegion(tuple(man.components), man.gridpoints_for(name).pool())
 
 
+def fit_rows(man: Manifest, pm: PreparedModel) -> PreparedModel:
+    """``pm`` with only the rows its fit can use (:func:`fit_region`: the pool's points, the
+    manifest's components): all that a gridpoint selection reads of a model's shapes."""
+    ms = pm.modes
+    return dataclasses.replace(
+        pm, modes=ms.restrict(ms.dofs[fit_region(man, pm.spec.name).rows(ms)])
+    )
+
+
 #: Grid points of the parsed decks :func:`read_deck` keeps (the oldest are let go beyond it).
 DECK_POINTS = 1_000_000
 

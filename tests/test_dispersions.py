@@ -17,10 +17,12 @@ from lsqi_prep import runtime
 from lsqi_prep.build import build_table
 from lsqi_prep.check import run_checks
 from lsqi_prep.cli import main
-from lsqi_prep.dispersions.batch import build_set
+from lsqi_prep.dispersions import tasks
+from lsqi_prep.dispersions.batch import build_set, joint_gridpoints
 from lsqi_prep.dispersions.engines import ProcessEngine, SerialEngine
 from lsqi_prep.dispersions.tasks import Settings
 from lsqi_prep.errors import ManifestError
+from lsqi_prep.load import load_models
 from lsqi_prep.manifest import load_manifest
 from lsqi_prep.modeset import file_sha256
 from lsqi_prep.readers import read_file
@@ -308,6 +310,25 @@ def test_joint_gridpoints_one_set_for_all(sample, tmp_path):
                 2,
                 3,
             ]
+
+
+def test_joint_selection_reads_candidate_rows_and_chooses_as_over_whole_models(
+    sample, tmp_path, monkeypatch
+):
+    man = load_manifest(_auto(sample, tmp_path, ""))
+    models, points = tasks.selection_models(tasks.DispersionTask(man, 1, "", None, "", SETTINGS))
+    whole = load_models(man.for_dispersion(1))
+    assert [p.tolist() for p in points] == [pm.modes.point_ids.tolist() for pm in whole]
+    for pm, full in zip(models, whole, strict=True):
+        rows = pm.modes.dofs
+        assert set(rows[:, 1].tolist()) == set(man.components)
+        assert rows[:, 0].min() >= 125 and rows[:, 0].max() <= 155
+        assert pm.modes.shapes.size < full.modes.shapes.size / 2
+        np.testing.assert_array_equal(pm.modes.shapes, full.modes.restrict(rows).shapes)
+    # The same choice as over the whole models.
+    chosen, figures, _ = joint_gridpoints(man, SerialEngine(), SETTINGS)
+    monkeypatch.setattr(tasks, "fit_rows", lambda man, pm: pm)
+    assert joint_gridpoints(man, SerialEngine(), SETTINGS) == (chosen, figures, {})
 
 
 def test_joint_gridpoints_over_a_sample_and_per_dispersion(sample, tmp_path):

@@ -5,7 +5,8 @@ gridpoints jointly first when the manifest asks for it (the default with ``metho
 every Monte Carlo run of a simulator then uses the same points), runs the tasks on an engine
 (:mod:`.engines`), and writes ``index.json`` (:mod:`.index`).  A broken model fails its
 dispersion only; the rest are built.  The coordinator keeps one small result per dispersion,
-never a model (the joint selection holds the models of its sample while it chooses).
+never a model: a joint selection holds, while it chooses, the candidate rows of its sample's
+models (their shapes at the pool's points in the fit components) and one copy of each deck.
 """
 
 from __future__ import annotations
@@ -99,19 +100,22 @@ def joint_gridpoints(man: Manifest, engine, settings: Settings):
         return None, {"selection": how, "method": man.gridpoints.method}, {}
     sample = spec.selection_sample()
     tasks = [DispersionTask(man, d, "", None, "", settings) for d in sample]
-    prepared, failures = {}, {}
+    prepared, points, failures = {}, {}, {}
+    decks: dict = {}
     for task, res in engine.map(selection_models, tasks):
         if isinstance(res, str):
             failures[task.dispersion] = f"cannot be read for the gridpoint selection: {res}"
         else:
-            prepared[task.dispersion] = res
+            prepared[task.dispersion] = [_shared_deck(pm, decks) for pm in res[0]]
+            points[task.dispersion] = res[1]
     over = [d for d in sample if d in prepared]
     if not over:
         raise SelectionError(
             "gridpoints: no dispersion of the selection sample could be read: "
             + "; ".join(f"{d}: {m}" for d, m in failures.items())
         )
-    segments = plan_segments(man, [pm.modes.point_ids for pm in prepared[over[0]]])
+    segments = plan_segments(man, points[over[0]])
+    del points
     models = [
         dataclasses.replace(pm, spec=dataclasses.replace(pm.spec, name=f"{d}/{pm.spec.name}"))
         for d in over
@@ -155,6 +159,15 @@ def joint_gridpoints(man: Manifest, engine, settings: Settings):
         "groups": groups,
     }
     return (points, notes), figures, failures
+
+
+def _shared_deck(pm, decks: dict):
+    """``pm`` with the one copy of its geometry that the coordinator keeps: the dispersions
+    of a set mostly share their decks, and each result brings its own copy of them."""
+    g = pm.geometry
+    if g is None or not g.sha256:
+        return pm
+    return dataclasses.replace(pm, geometry=decks.setdefault((g.files, g.sha256), g))
 
 
 def build_set(

@@ -3,7 +3,7 @@
 :func:`build_dispersion` builds one dispersion's table from a :class:`DispersionTask` and
 returns a small :class:`DispersionResult` (no arrays), so a process pool or a Dask cluster runs
 it unchanged and the coordinator never holds a model.  :func:`selection_models` reads one
-dispersion's models for a joint gridpoint selection.
+dispersion's models for a joint gridpoint selection and returns only their candidate rows.
 
 What the coordinator's environment decides travels in the task (:func:`coordinator_settings`):
 the table time fixed by ``SOURCE_DATE_EPOCH`` and the BLAS thread count.  A worker applies them
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from ..build import build_table, source_date_utc
 from ..errors import LsqiError
-from ..load import load_models
+from ..load import fit_rows, load_models
 from ..manifest import Manifest
 from ..modeset import file_sha256
 from ..table import validate_table
@@ -232,12 +232,24 @@ def _own_selection(summary) -> dict:
     return {"cond": {m["name"]: m["cond_A"] for m in summary.models}}
 
 
-def selection_models(task: DispersionTask) -> list | str:
-    """One dispersion's prepared models, read for a joint gridpoint selection (the candidate
-    pool only); the error message instead when they cannot be read."""
+def selection_models(task: DispersionTask) -> tuple | str:
+    """One dispersion's models as a joint gridpoint selection reads them, or the error
+    message when they cannot be read.
+
+    Returns
+    -------
+    models : list of PreparedModel
+        In flight order, each with only the rows the selection can use
+        (:func:`lsqi_prep.load.fit_rows`): a few hundred kB a model go back to the
+        coordinator, not the model.
+    points : list of (n,) int64
+        The points of each model at the pool, all components (what the segments are planned
+        from).
+    """
     try:
         with _limits(task.settings):
             man = task.manifest.for_dispersion(task.dispersion)
-            return load_models(man)
+            prepared = load_models(man)
+            return [fit_rows(man, pm) for pm in prepared], [pm.modes.point_ids for pm in prepared]
     except (LsqiError, OSError, UnicodeDecodeError) as e:
         return str(e)
