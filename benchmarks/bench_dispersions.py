@@ -1,25 +1,30 @@
-"""Throughput of a dispersed build: 1 and 2 workers, a local Dask cluster of 2 workers.
+"""Throughput of a dispersed build, as a user runs it: 1 and 2 workers, a local Dask cluster.
 
-The set: ``FLIGHT_TIMES`` x ``DISPERSIONS`` = 200 generated models (f06 with NORM=MAX vectors
-and generalized masses, one bulk-data file per flight time) of ``GRIDS`` grids x 6 components
-and ``MODES`` modes (6 rigid-body + 24 elastic).  The shapes are synthetic (smooth beam-like
-functions of the station with a per-model phase and frequency scatter), not a structural
-solution: the build neither knows nor cares, and generating 200 eigensolutions of this size
-would take longer than the build.  The set is written once into ``build/bench-dispersions/``
-and reused while its parameters stay the same.
+The set: ``FLIGHT_TIMES`` x ``DISPERSIONS`` generated models (f06 with NORM=MAX vectors and
+generalized masses, one bulk-data file per flight time, shared by the dispersions) of
+``GRIDS`` grids x 6 components and ``MODES`` modes (6 rigid-body + 24 elastic).  The shapes
+are synthetic (smooth beam-like functions of the station with a per-model phase and frequency
+scatter), not a structural solution: the build neither knows nor cares, and generating the
+eigensolutions of this size would take longer than the build.  The set is written once into
+``build/bench-dispersions/`` and reused while its parameters stay the same.
 
-Each engine runs the build in a fresh coordinator process (``python THIS child ...``) that
-reports its wall time and its own peak RSS (``getrusage``), so the coordinator's memory is not
-mixed with the bench's or the workers'.  The reader time of a model is the time
-:func:`lsqi_prep.load.read_model_files` takes for its source and geometry with the build's
-point filter, measured in this process.  Set ``LSQI_BENCH_QUICK=1`` for a 20-model set.
+Every figure is of the whole command, ``lsqi-prep build MANIFEST -o OUTDIR --quiet`` with
+``--jobs 1``, ``--jobs 2`` or ``--scheduler ADDRESS``, run as a process of its own: interpreter
+start-up, imports, the manifest, the workers' start and the index are all in the wall time.
+The command's peak resident memory is the coordinator's own (``VmHWM`` of its
+``/proc/self/status`` when it exits; the workers are other processes): ``getrusage`` of a child
+would also count the peak of the process that started it, which the kernel carries over an
+``exec``.  The coordinator's memory is measured on half the dispersions and on all of them, with
+the manifest's fixed gridpoints and with a joint selection (``method: auto``), whose sample's
+candidate rows the coordinator holds while it chooses.  The reader time of a model is the time
+the readers take for its f06 (with the build's point filter) and its bulk data, each read
+afresh, measured in this process.  Set ``LSQI_BENCH_QUICK=1`` for a 20-model set.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import resource
 import statistics
 import subprocess
 import sys
@@ -39,6 +44,26 @@ RIGID = 6
 LENGTH = 88.0
 #: Fit points: every 10th grid, lateral components.
 FIT_EVERY = 10
+
+#: The command, with its peak resident memory written to the file named in LSQI_BENCH_PEAK
+#: as it exits (the ``lsqi-prep`` script does no more than the last two lines).
+_RUNNER = """
+import atexit, os, sys
+
+def _peak():
+    try:
+        with open("/proc/self/status") as f:
+            kb = next(int(l.split()[1]) for l in f if l.startswith("VmHWM:"))
+    except (OSError, StopIteration):
+        return
+    with open(os.environ["LSQI_BENCH_PEAK"], "w") as f:
+        f.write(str(kb / 1024))
+
+atexit.register(_peak)
+from lsqi_prep.cli import main
+sys.argv[0] = "lsqi-prep"
+main()
+"""
 
 
 def _modeset(t_index: int, d: int):
@@ -73,14 +98,30 @@ def _modeset(t_index: int, d: int):
     )
 
 
-def generate(folder: Path) -> Path:
-    """Write the set (once) and its manifest; returns the manifest."""
+def _manifest(models: list[str], dispersions: int, gridpoints: str) -> str:
+    return (
+        "format: lsqi-prep-manifest/1\n"
+        f"dispersions: {{range: [0, {dispersions - 1}], table: 'd{{dispersion:03d}}.h5'}}\n"
+        "models:\n" + "\n".join(models) + "\n"
+        f"modes: {{count: {MODES - RIGID}}}\n"
+        f"gridpoints: {gridpoints}\n"
+        "components: [2, 3]\n"
+    )
+
+
+def generate(folder: Path) -> dict[str, Path]:
+    """Write the set (once) and its manifests: ``fixed`` (the fit points listed) and ``joint``
+    (chosen jointly, ``method: auto``), each for every dispersion and for the first half."""
     from lsqi_prep.samples import nastran
 
-    key = f"{FLIGHT_TIMES}x{DISPERSIONS}x{GRIDS}x{MODES}-1"
-    manifest = folder / "manifest.yaml"
+    key = f"{FLIGHT_TIMES}x{DISPERSIONS}x{GRIDS}x{MODES}-2"
+    manifests = {
+        (kind, part): folder / f"{kind}-{part}.yaml"
+        for kind in ("fixed", "joint")
+        for part in ("all", "half")
+    }
     if (folder / "KEY").is_file() and (folder / "KEY").read_text() == key:
-        return manifest
+        return manifests
     folder.mkdir(parents=True, exist_ok=True)
     xs = np.linspace(0.0, LENGTH, GRIDS)
     points = {1001 + i: (float(x), 0.0, 0.0) for i, x in enumerate(xs)}
@@ -97,56 +138,31 @@ def generate(folder: Path) -> Path:
             f"geometry: {name}.bdf}}"
         )
     fit = [1001 + i for i in range(0, GRIDS, FIT_EVERY)]
-    manifest.write_text(
-        "format: lsqi-prep-manifest/1\n"
-        f"dispersions: {{range: [0, {DISPERSIONS - 1}], table: 'd{{dispersion:03d}}.h5'}}\n"
-        "models:\n" + "\n".join(models) + "\n"
-        f"modes: {{count: {MODES - RIGID}}}\n"
-        f"gridpoints: {{ids: {fit}}}\n"
-        "components: [2, 3]\n"
-    )
+    grids = {"fixed": f"{{ids: {fit}}}", "joint": f"{{method: auto, count: {len(fit)}}}"}
+    for (kind, part), path in manifests.items():
+        n = DISPERSIONS if part == "all" else DISPERSIONS // 2
+        path.write_text(_manifest(models, n, grids[kind]))
     (folder / "KEY").write_text(key)
-    return manifest
+    return manifests
 
 
-def _child(kind: str, manifest: str, out: str, address: str | None) -> None:
-    """Run one build as a coordinator and print its figures as JSON."""
-    from lsqi_prep.dispersions.batch import build_set
-    from lsqi_prep.dispersions.engines import DaskEngine, ProcessEngine, SerialEngine
-    from lsqi_prep.manifest import load_manifest
-
-    man = load_manifest(manifest)
-    t0 = time.perf_counter()
-    engine = {
-        "serial": SerialEngine,
-        "pool": lambda: ProcessEngine(2),
-        "dask": lambda: DaskEngine(address),
-    }[kind]()
-    try:
-        s = build_set(man, out, engine)
-    finally:
-        engine.close()
-    seconds = time.perf_counter() - t0
-    print(
-        json.dumps(
-            {
-                "seconds": seconds,
-                "rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                "failed": len(s.failed),
-                "models": sum(r.models for r in s.results),
-                "per_model_s": [r.seconds / r.models for r in s.results if r.models],
-                "read_per_model_s": [r.read_seconds / r.models for r in s.results if r.models],
-            }
-        )
-    )
-
-
-def _run_child(kind, manifest, out, address=None) -> dict:
-    cmd = [sys.executable, __file__, "child", kind, str(manifest), str(out), address or ""]
+def _command(manifest: Path, out: Path, *engine: str) -> dict:
+    """Wall seconds and the coordinator's peak RSS of one ``lsqi-prep build`` run."""
+    peak = out.parent / f"{out.name}.peak"
     # A fixed table time, so the engines' tables can be compared byte for byte.
-    env = {**os.environ, "SOURCE_DATE_EPOCH": "1704067200"}
-    p = subprocess.run(cmd, capture_output=True, text=True, check=True, timeout=900, env=env)
-    return json.loads(p.stdout.strip().splitlines()[-1])
+    env = {**os.environ, "SOURCE_DATE_EPOCH": "1704067200", "LSQI_BENCH_PEAK": str(peak)}
+    cmd = [sys.executable, "-c", _RUNNER, "build", str(manifest), "-o", str(out), "--quiet"]
+    t0 = time.perf_counter()
+    p = subprocess.run([*cmd, *engine], capture_output=True, text=True, timeout=900, env=env)
+    seconds = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd[3:])} {' '.join(engine)}: exit {p.returncode}: {p}")
+    index = json.loads((out / "index.json").read_text())
+    return {
+        "seconds": seconds,
+        "rss_MiB": float(peak.read_text()) if peak.is_file() else float("nan"),
+        "failed": index["summary"]["failed"],
+    }
 
 
 class _Cluster:
@@ -218,35 +234,41 @@ class _Cluster:
 
 
 def _reader_times(manifest: Path) -> list[float]:
-    from lsqi_prep.load import read_model_files
+    """Per model, the readers' time for its source (with the build's point filter) and its
+    bulk data, each read afresh (the build parses a deck its dispersions share only once)."""
     from lsqi_prep.manifest import load_manifest
+    from lsqi_prep.readers import read_file
+    from lsqi_prep.readers.bdf import read_geometry
 
     man = load_manifest(manifest)
-    points = man.gridpoints.reader_filter()
+    points = man.reader_filter()
     out = []
     for d in man.dispersions.ids:
         for spec in man.for_dispersion(d).models:
             t0 = time.perf_counter()
-            read_model_files(spec, points)
+            read_file(spec.source, format=spec.format, points=points)
+            read_geometry(spec.geometry)
             out.append(time.perf_counter() - t0)
     return out
 
 
 def run() -> dict:
-    manifest = generate(ROOT / "build" / "bench-dispersions")
+    manifests = generate(ROOT / "build" / "bench-dispersions")
+    fixed = manifests["fixed", "all"]
     n = FLIGHT_TIMES * DISPERSIONS
-    read = _reader_times(manifest)
+    read = _reader_times(fixed)
     figures = {"models": n, "grids": GRIDS, "modes": MODES}
-    size = sum(p.stat().st_size for p in manifest.parent.rglob("*.f06")) / n / 1e6
+    size = sum(p.stat().st_size for p in fixed.parent.rglob("*.f06")) / n / 1e6
     figures["f06 MB per model"] = size
+    figures["load average before"] = os.getloadavg()[0]
     runs = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        runs["1 worker"] = _run_child("serial", manifest, tmp / "serial")
-        runs["2 workers"] = _run_child("pool", manifest, tmp / "pool")
+        runs["1 worker"] = _command(fixed, tmp / "serial", "--jobs", "1")
+        runs["2 workers"] = _command(fixed, tmp / "pool", "--jobs", "2")
         try:
             with _Cluster(tmp) as address:
-                runs["dask 2 workers"] = _run_child("dask", manifest, tmp / "dask", address)
+                runs["dask 2 workers"] = _command(fixed, tmp / "dask", "--scheduler", address)
         except (ImportError, RuntimeError) as e:
             figures["dask"] = f"not run: {e}"
         same = all(
@@ -256,8 +278,13 @@ def run() -> dict:
             for k in ("pool", "dask")
             if (tmp / k).is_dir()
         )
+        half = _command(manifests["fixed", "half"], tmp / "half", "--jobs", "2")
+        joint = {
+            part: _command(manifests["joint", part], tmp / f"joint-{part}", "--jobs", "2")
+            for part in ("half", "all")
+        }
     for name, r in runs.items():
-        figures[f"{name}: models/s"] = r["models"] / r["seconds"]
+        figures[f"{name}: models/s"] = n / r["seconds"]
         figures[f"{name}: coordinator peak RSS MiB"] = r["rss_MiB"]
         if r["failed"]:
             figures[f"{name}: failed"] = r["failed"]
@@ -267,20 +294,25 @@ def run() -> dict:
         figures["dask / process pool (aim >= 0.85)"] = (
             two["seconds"] / runs["dask 2 workers"]["seconds"]
         )
-    per_model = statistics.median(one["per_model_s"])
-    figures["per-model build time, median ms (1 worker)"] = per_model * 1e3
-    figures["  of which reading and preparing, ms"] = (
-        statistics.median(one["read_per_model_s"]) * 1e3
-    )
+    per_model = one["seconds"] / n
+    figures["per-model cost, 1-worker command (start-up included), ms"] = per_model * 1e3
     figures["reader time of its files, median ms"] = statistics.median(read) * 1e3
-    figures["per-model build / reader time (aim <= 1.5)"] = per_model / statistics.median(read)
+    figures["per-model cost / reader time (aim <= 1.5)"] = per_model / statistics.median(read)
     figures["tables bit-identical across engines"] = same
+    figures[
+        f"coordinator peak RSS MiB, 2 workers, {DISPERSIONS // 2} / {DISPERSIONS} dispersions"
+    ] = f"{half['rss_MiB']:.1f} / {two['rss_MiB']:.1f}"
+    figures[
+        f"joint selection (method auto), 2 workers, {DISPERSIONS // 2} / {DISPERSIONS} "
+        "dispersions: seconds"
+    ] = f"{joint['half']['seconds']:.2f} / {joint['all']['seconds']:.2f}"
+    figures["  coordinator peak RSS MiB"] = (
+        f"{joint['half']['rss_MiB']:.1f} / {joint['all']['rss_MiB']:.1f}"
+    )
+    figures["load average after"] = os.getloadavg()[0]
     return figures
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 1 and sys.argv[1] == "child":
-        _child(sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5] or None)
-    else:
-        for k, v in run().items():
-            print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
+    for k, v in run().items():
+        print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")

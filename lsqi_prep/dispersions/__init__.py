@@ -4,6 +4,7 @@
 - :mod:`.tasks`: the pure work of one dispersion, picklable in and out
 - :mod:`.engines`: in-process, local process pool, Dask cluster
 - :mod:`.worker`: what a worker needs before its first task (imported where workers start)
+- :mod:`.heap`: the C heap a task runs with on workers tuned to hand memory back at once
 - :mod:`.batch`: the coordinator (joint gridpoints, the tasks, the index)
 - :mod:`.view`: the check's dispersion view (spread, swaps, outliers across dispersions)
 """

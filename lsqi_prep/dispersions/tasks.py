@@ -8,7 +8,9 @@ dispersion's models for a joint gridpoint selection and returns only their candi
 What the coordinator's environment decides travels in the task (:func:`coordinator_settings`):
 the table time fixed by ``SOURCE_DATE_EPOCH`` and the BLAS thread count.  A worker applies them
 to the task alone (the thread limit with threadpoolctl, the time as the table's
-``created_utc``), so a worker started without them writes the same bytes.
+``created_utc``), so a worker started without them writes the same bytes.  A task runs with
+the C heap keeping what it frees (:mod:`.heap`: Dask's workers are started with glibc tuned to
+hand every large block back at once, which cost a task a third of its time).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from ..load import fit_rows, load_models
 from ..manifest import Manifest
 from ..modeset import file_sha256
 from ..table import validate_table
+from .heap import reusing_heap
 
 #: Environment variables that set the BLAS thread count, in the order they are looked at.
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -178,7 +181,7 @@ def build_dispersion(task: DispersionTask) -> DispersionResult:
     t0 = time.perf_counter()
     d = task.dispersion
     try:
-        with _limits(task.settings):
+        with _limits(task.settings), reusing_heap():
             man = task.manifest.for_dispersion(d)
             kept = _unchanged(task, man)
             if kept is not None:
@@ -247,7 +250,7 @@ def selection_models(task: DispersionTask) -> tuple | str:
         from).
     """
     try:
-        with _limits(task.settings):
+        with _limits(task.settings), reusing_heap():
             man = task.manifest.for_dispersion(task.dispersion)
             prepared = load_models(man)
             return [fit_rows(man, pm) for pm in prepared], [pm.modes.point_ids for pm in prepared]
