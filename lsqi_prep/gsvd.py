@@ -36,7 +36,6 @@ from collections.abc import Mapping
 from types import MappingProxyType
 
 import numpy as np
-import scipy.linalg
 
 from .arrays import frozen
 from .errors import FactorArgumentError, NumericalError
@@ -346,6 +345,11 @@ def _check_arguments(A, w) -> tuple[np.ndarray, np.ndarray]:
 
 def _gsvd(A: np.ndarray, w: np.ndarray):
     """Kernel of :func:`gsvd_factors`; trusts its (validated, full-rank) inputs."""
+    # scipy is imported here, where factors are computed: a runtime that loads a table and
+    # checks its factors (this module's factor_checks) needs numpy only, and importing
+    # scipy.linalg would add a fifth of a second to every simulator's start-up.
+    import scipy.linalg
+
     m, k = A.shape
     rigid = np.flatnonzero(w == 0.0)
     elastic = np.flatnonzero(w > 0.0)

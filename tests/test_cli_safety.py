@@ -201,3 +201,14 @@ def test_apply_refuses_a_state_whose_energy_overflows(table):
         pytest.raises(SelectionError, match="overflows"),
     ):
         tr.apply([0.0] * 9 + [1e200], [0.0] * 10)
+
+
+def test_stream_batches_keep_lines_whole_across_reads():
+    import io
+
+    from lsqi_prep.cli.transition import batches
+
+    data = "".join(f'{{"n": {i}, "text": "é{i}"}}\n' for i in range(50)) + '{"last": 1}'
+    got = [line for batch in batches(io.BytesIO(data.encode()), size=7) for line in batch]
+    assert got == data.split("\n")
+    assert [len(b) for b in batches(io.BytesIO(b"a\nb\n"), size=1 << 16)] == [2]

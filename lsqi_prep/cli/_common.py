@@ -8,8 +8,6 @@ Library errors become a one-line message on stderr, never a traceback (set
 from __future__ import annotations
 
 import functools
-import json
-import math
 import os
 import sys
 import warnings
@@ -17,6 +15,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import click
+import orjson
 
 from ..errors import LsqiError, SelectionError
 
@@ -124,20 +123,11 @@ def refuse_stdout(output, option: str, what: str) -> None:
 
 
 # --------------------------------------------------------------------------- JSON
-def json_ready(value):
-    """``value`` with every non-finite float replaced by None (JSON has no NaN or Infinity)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: json_ready(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_ready(v) for v in value]
-    return value
+def dumps(doc, *, indent: bool = False) -> str:
+    """Strict JSON: unknown (non-finite) numbers as ``null``, never bare ``NaN``.
 
-
-def dumps(doc, **kwargs) -> str:
-    """Strict JSON: unknown (non-finite) numbers as ``null``, never bare ``NaN``."""
-    try:
-        return json.dumps(doc, allow_nan=False, **kwargs)
-    except ValueError:  # a NaN or an infinity somewhere: the rare, slower path
-        return json.dumps(json_ready(doc), allow_nan=False, **kwargs)
+    ``indent`` gives the two-space layout for people; the default is one line (a stream's).
+    Floats are written in the shortest form that reads back exactly.
+    """
+    option = orjson.OPT_SERIALIZE_NUMPY | (orjson.OPT_INDENT_2 if indent else 0)
+    return orjson.dumps(doc, option=option).decode()

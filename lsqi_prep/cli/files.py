@@ -199,4 +199,4 @@ def inspect(input, as_json, fmt):
     """Summarize a file: what it holds (mode sets, buckling vectors, eigenvalue tables only,
     bulk data), modes, frequencies, generalized masses, points, subcases, eigenvalue tables."""
     doc = inspect_doc(describe(input, format=fmt))
-    click.echo(dumps(doc, indent=2) if as_json else inspect_text(doc))
+    click.echo(dumps(doc, indent=True) if as_json else inspect_text(doc))

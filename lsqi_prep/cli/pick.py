@@ -331,4 +331,4 @@ def pick(
                 ],
             )
     # With the ids on stdout (-o -), the report goes to stderr.
-    click.echo(dumps(doc, indent=2) if as_json else _text(doc), err=output == "-")
+    click.echo(dumps(doc, indent=True) if as_json else _text(doc), err=output == "-")

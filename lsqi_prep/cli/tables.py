@@ -202,7 +202,7 @@ def validate(table, as_json):
     errors = [f for f in findings if f.severity == "error"]
     if as_json:
         doc = {"file": table, "valid": not errors, "findings": [f.as_dict() for f in findings]}
-        click.echo(dumps(doc, indent=2))
+        click.echo(dumps(doc, indent=True))
     else:
         for f in findings:
             click.echo(f"{table}: {f.severity}: {f.code}: {f.path}: {f.message}")

@@ -8,6 +8,7 @@ import sys
 
 import click
 import numpy as np
+import orjson
 
 from ..errors import LsqiError, ReadError
 from ..runtime import METHODS, load
@@ -19,10 +20,18 @@ def _reject_constant(token: str):
     raise ValueError(token)
 
 
+#: One decoder, made once (``json.loads`` with an option builds a new one per call).
+_DECODER = json.JSONDecoder(parse_constant=_reject_constant)
+
+
 def _json(text: str, name: str, line: int | None = None):
     """JSON text as Python data, refusing ``NaN`` and ``Infinity`` (not JSON numbers)."""
     try:
-        return json.loads(text, parse_constant=_reject_constant)
+        return orjson.loads(text)
+    except orjson.JSONDecodeError:
+        pass  # not strict JSON: the json module says why, in words (or reads 1e400 as inf)
+    try:
+        return _DECODER.decode(text)
     except json.JSONDecodeError as e:
         raise ReadError(
             f"expected JSON, found invalid text ({e.msg})",
@@ -151,21 +160,49 @@ class _Stream:
         return tuple(float(v) for v in pair) if len(pair) == 2 else float(pair[0])
 
 
+def batches(stdin, size: int = 1 << 16):
+    """Lists of the complete lines available from the binary stream ``stdin`` at each read.
+
+    ``read1`` returns what the pipe holds without waiting for more: a producer that sends one
+    state and waits for its answer gets it at once, and one that streams thousands gets them
+    answered a pipe-full at a time, with one flush per batch instead of per line.
+    """
+    read = getattr(stdin, "read1", None) or stdin.read
+    carry = b""
+    while chunk := read(size):
+        lines = (carry + chunk).split(b"\n")
+        carry = lines.pop()
+        if lines:
+            yield [ln.decode("utf-8", errors="replace") for ln in lines]
+    if carry:
+        yield [carry.decode("utf-8", errors="replace")]
+
+
 def stream(table, src, dst, method, energy_retention, lines, out) -> int:
-    """Carry every JSON line of ``lines``; one JSON line out per line in (an error object
-    ``{"line": n, "error": ...}`` for a bad one).  Returns the number of bad lines."""
+    """Carry every JSON line; one JSON line out per line in (an error object
+    ``{"line": n, "error": ...}`` for a bad one).  Returns the number of bad lines.
+
+    ``lines`` is an iterable of lines, or of lists of lines (see :func:`batches`): ``out`` is
+    flushed after each list.
+    """
     s = _Stream(table, src, dst, method, energy_retention)
     bad = 0
-    for n, text in enumerate(lines, start=1):
-        if not text.strip():
-            continue
-        try:
-            reply = s.line(text, n)
-        except LsqiError as e:
-            bad += 1
-            reply = dumps({"line": n, "error": str(e)})
-        out.write(reply + "\n")
-        out.flush()
+    n = 0
+    for batch in lines:
+        replies = []
+        for text in [batch] if isinstance(batch, str) else batch:
+            n += 1
+            if not text.strip():
+                continue
+            try:
+                replies.append(s.line(text, n))
+            except LsqiError as e:
+                bad += 1
+                replies.append(dumps({"line": n, "error": str(e)}))
+        if replies:
+            # One write per batch, whatever the buffering of ``out`` (unbuffered under -u).
+            out.write("\n".join(replies) + "\n")
+            out.flush()
     return bad
 
 
@@ -193,10 +230,11 @@ def stream(table, src, dst, method, energy_retention, lines, out) -> int:
 def transition(table, src, dst, method, energy_retention, state, as_stream):
     """Carry an elastic state from one model to another; JSON on stdout."""
     if as_stream:
-        bad = stream(load(table), src, dst, method, energy_retention, sys.stdin, sys.stdout)
+        stdin = getattr(sys.stdin, "buffer", sys.stdin)
+        bad = stream(load(table), src, dst, method, energy_retention, batches(stdin), sys.stdout)
         sys.exit(EXIT_INPUT if bad else 0)
     if src is None or dst is None:
         raise click.UsageError("give --from and --to (or --stream with them in each line)")
     eta, eta_dot = read_state(state)
     tr = load(table).transition(src, dst, method=method, energy_retention=energy_retention)
-    click.echo(dumps(result_doc(tr, tr.apply(eta, eta_dot)), indent=2))
+    click.echo(dumps(result_doc(tr, tr.apply(eta, eta_dot)), indent=True))
