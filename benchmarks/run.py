@@ -99,6 +99,11 @@ def bench_apply(rng) -> list[str]:
         f"{t_apply * 1e6:.1f} us over 50 x 200 calls (root-find iterations: displacement "
         f"{its.displacement_iterations}, velocity {its.velocity_iterations})"
     )
+    t_state = _median_time(lambda: tr.apply(eta, eta_dot, diagnostics=False), repeat=50, number=200)
+    out.append(
+        "transition.apply lsqi, the new state only (diagnostics=False): "
+        f"median {t_state * 1e6:.1f} us"
+    )
     pinv = Transition(src, dst, "pinv", 1.0)
     t_pinv = _median_time(lambda: pinv.apply(eta, eta_dot), repeat=50, number=200)
     out.append(

@@ -108,11 +108,12 @@ class Diagnostics(NamedTuple):
 
 
 class TransitionResult(NamedTuple):
-    """The new state: ``eta``, ``eta_dot`` (k_target,), and :class:`Diagnostics`."""
+    """The new state: ``eta``, ``eta_dot`` (k_target,), and :class:`Diagnostics` (None when
+    :meth:`Transition.apply` was asked for the state only)."""
 
     eta: np.ndarray
     eta_dot: np.ndarray
-    diagnostics: Diagnostics
+    diagnostics: Diagnostics | None
 
 
 def _ratio(after: float, before: float) -> float:
@@ -181,13 +182,17 @@ class Transition:
             "expected a physical state"
         )
 
-    def apply(self, eta, eta_dot) -> TransitionResult:
+    def apply(self, eta, eta_dot, diagnostics: bool = True) -> TransitionResult:
         """Carry a state across the switch.
 
         Parameters
         ----------
         eta, eta_dot : (k_source,) array_like
             Generalized coordinates and rates in the source basis (finite numbers).
+        diagnostics : bool
+            Compute the :class:`Diagnostics` (energies after the switch, fit residuals).  A
+            simulator loop that needs the new state only passes False and gets
+            ``diagnostics`` None, in about half the time; the state is the same.
 
         Returns
         -------
@@ -235,6 +240,8 @@ class Transition:
         else:
             x = np.zeros(self.target.n_modes)
             xd = np.zeros(self.target.n_modes)
+        if not diagnostics:
+            return TransitionResult(x, xd, None)
         # Fit residuals ||A x - b|| / ||b|| of both problems, b = S eta: columns
         # [x; -eta], [xd; -eta_dot], [0; eta], [0; eta_dot] through R.
         kt = x.size

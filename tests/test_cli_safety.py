@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -212,3 +213,18 @@ def test_stream_batches_keep_lines_whole_across_reads():
     got = [line for batch in batches(io.BytesIO(data.encode()), size=7) for line in batch]
     assert got == data.split("\n")
     assert [len(b) for b in batches(io.BytesIO(b"a\nb\n"), size=1 << 16)] == [2]
+
+
+def test_apply_without_diagnostics_gives_the_same_state(table):
+    from lsqi_prep.runtime import load
+
+    tab = load(table)
+    rng = np.random.default_rng(4)
+    for a, b, _ in tab.transitions:
+        for method in ("lsqi", "pinv", "zero"):
+            tr = tab.transition(a, b, method)
+            k = tr.source.n_modes
+            eta, eta_dot = rng.standard_normal(k) * 1e-2, rng.standard_normal(k) * 1e-1
+            full, lean = tr.apply(eta, eta_dot), tr.apply(eta, eta_dot, diagnostics=False)
+            assert lean.diagnostics is None and full.diagnostics is not None
+            assert np.array_equal(full.eta, lean.eta) and np.array_equal(full.eta_dot, lean.eta_dot)
