@@ -17,7 +17,7 @@ from lsqi_prep.errors import ReadError
 from tests import fuzzing
 from tests.conftest import REAL_NASTRAN
 
-IN_SUITE = ("punch", "csv", "bdf")
+IN_SUITE = ("f06", "punch", "csv", "bdf")
 CASES = 300
 
 
