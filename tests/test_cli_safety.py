@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -201,3 +202,29 @@ def test_apply_refuses_a_state_whose_energy_overflows(table):
         pytest.raises(SelectionError, match="overflows"),
     ):
         tr.apply([0.0] * 9 + [1e200], [0.0] * 10)
+
+
+def test_stream_batches_keep_lines_whole_across_reads():
+    import io
+
+    from lsqi_prep.cli.transition import batches
+
+    data = "".join(f'{{"n": {i}, "text": "é{i}"}}\n' for i in range(50)) + '{"last": 1}'
+    got = [line for batch in batches(io.BytesIO(data.encode()), size=7) for line in batch]
+    assert got == data.split("\n")
+    assert [len(b) for b in batches(io.BytesIO(b"a\nb\n"), size=1 << 16)] == [2]
+
+
+def test_apply_without_diagnostics_gives_the_same_state(table):
+    from lsqi_prep.runtime import load
+
+    tab = load(table)
+    rng = np.random.default_rng(4)
+    for a, b, _ in tab.transitions:
+        for method in ("lsqi", "pinv", "zero"):
+            tr = tab.transition(a, b, method)
+            k = tr.source.n_modes
+            eta, eta_dot = rng.standard_normal(k) * 1e-2, rng.standard_normal(k) * 1e-1
+            full, lean = tr.apply(eta, eta_dot), tr.apply(eta, eta_dot, diagnostics=False)
+            assert lean.diagnostics is None and full.diagnostics is not None
+            assert np.array_equal(full.eta, lean.eta) and np.array_equal(full.eta_dot, lean.eta_dot)
