@@ -3,18 +3,19 @@
 :func:`build_dispersion` builds one dispersion's table from a :class:`DispersionTask` and
 returns a small :class:`DispersionResult` (no arrays), so a process pool or a Dask cluster runs
 it unchanged and the coordinator never holds a model.  :func:`selection_models` reads one
-dispersion's models for a joint gridpoint selection.
+dispersion's models for a joint gridpoint selection and returns only their candidate rows.
 
 What the coordinator's environment decides travels in the task (:func:`coordinator_settings`):
 the table time fixed by ``SOURCE_DATE_EPOCH`` and the BLAS thread count.  A worker applies them
 to the task alone (the thread limit with threadpoolctl, the time as the table's
-``created_utc``), so a worker started without them writes the same bytes.
+``created_utc``), so a worker started without them writes the same bytes.  A task runs with
+the C heap keeping what it frees (:mod:`.heap`: Dask's workers are started with glibc tuned to
+hand every large block back at once, which cost a task a third of its time).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import gc
 import hashlib
 import json
 import os
@@ -23,10 +24,11 @@ from pathlib import Path
 
 from ..build import build_table, source_date_utc
 from ..errors import LsqiError
-from ..load import load_models
+from ..load import fit_rows, load_models
 from ..manifest import Manifest
 from ..modeset import file_sha256
 from ..table import validate_table
+from .heap import reusing_heap
 
 #: Environment variables that set the BLAS thread count, in the order they are looked at.
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -179,7 +181,7 @@ def build_dispersion(task: DispersionTask) -> DispersionResult:
     t0 = time.perf_counter()
     d = task.dispersion
     try:
-        with _limits(task.settings):
+        with _limits(task.settings), reusing_heap():
             man = task.manifest.for_dispersion(d)
             kept = _unchanged(task, man)
             if kept is not None:
@@ -202,9 +204,6 @@ def build_dispersion(task: DispersionTask) -> DispersionResult:
                 gridpoints=task.gridpoints,
                 created_utc=task.settings.created_utc,
             )
-            # h5py objects a profiler's stack frames still hold are let go now, not at some
-            # later point of a long-lived worker.
-            gc.collect()
         known = {
             str(spec.source): m["source_sha256"]
             for spec, m in zip(man.models, summary.models, strict=True)
@@ -236,12 +235,24 @@ def _own_selection(summary) -> dict:
     return {"cond": {m["name"]: m["cond_A"] for m in summary.models}}
 
 
-def selection_models(task: DispersionTask) -> list | str:
-    """One dispersion's prepared models, read for a joint gridpoint selection (the candidate
-    pool only); the error message instead when they cannot be read."""
+def selection_models(task: DispersionTask) -> tuple | str:
+    """One dispersion's models as a joint gridpoint selection reads them, or the error
+    message when they cannot be read.
+
+    Returns
+    -------
+    models : list of PreparedModel
+        In flight order, each with only the rows the selection can use
+        (:func:`lsqi_prep.load.fit_rows`): a few hundred kB a model go back to the
+        coordinator, not the model.
+    points : list of (n,) int64
+        The points of each model at the pool, all components (what the segments are planned
+        from).
+    """
     try:
-        with _limits(task.settings):
+        with _limits(task.settings), reusing_heap():
             man = task.manifest.for_dispersion(task.dispersion)
-            return load_models(man)
+            prepared = load_models(man)
+            return [fit_rows(man, pm) for pm in prepared], [pm.modes.point_ids for pm in prepared]
     except (LsqiError, OSError, UnicodeDecodeError) as e:
         return str(e)
