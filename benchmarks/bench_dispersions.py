@@ -18,13 +18,22 @@ would also count the peak of the process that started it, which the kernel carri
 the manifest's fixed gridpoints and with a joint selection (``method: auto``), whose sample's
 candidate rows the coordinator holds while it chooses.  The reader time of a model is the time
 the readers take for its f06 (with the build's point filter) and its bulk data, each read
-afresh, measured in this process.  Set ``LSQI_BENCH_QUICK=1`` for a 20-model set.
+afresh, measured in this process.
+
+Every timed command runs ``REPEAT`` times, the engines taking turns, and the figures are the
+medians.  Beside the engines, the same work split into two independent ``--jobs 1`` commands
+(the first and the second half of the dispersions) run at the same time gives what two cores
+of this machine deliver on this work with no coordination at all: the ceiling any two-worker
+engine can reach here (two processes of this kind share memory bandwidth and caches, and a
+virtual machine's cores may be shared with its neighbours).  Set ``LSQI_BENCH_QUICK=1`` for a
+20-model set run once.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -44,6 +53,8 @@ RIGID = 6
 LENGTH = 88.0
 #: Fit points: every 10th grid, lateral components.
 FIT_EVERY = 10
+#: Runs of each timed command (the medians are reported).
+REPEAT = 1 if QUICK else 3
 
 #: The command, with its peak resident memory written to the file named in LSQI_BENCH_PEAK
 #: as it exits (the ``lsqi-prep`` script does no more than the last two lines).
@@ -98,10 +109,10 @@ def _modeset(t_index: int, d: int):
     )
 
 
-def _manifest(models: list[str], dispersions: int, gridpoints: str) -> str:
+def _manifest(models: list[str], span: tuple[int, int], gridpoints: str) -> str:
     return (
         "format: lsqi-prep-manifest/1\n"
-        f"dispersions: {{range: [0, {dispersions - 1}], table: 'd{{dispersion:03d}}.h5'}}\n"
+        f"dispersions: {{range: [{span[0]}, {span[1]}], table: 'd{{dispersion:03d}}.h5'}}\n"
         "models:\n" + "\n".join(models) + "\n"
         f"modes: {{count: {MODES - RIGID}}}\n"
         f"gridpoints: {gridpoints}\n"
@@ -115,54 +126,89 @@ def generate(folder: Path) -> dict[str, Path]:
     from lsqi_prep.samples import nastran
 
     key = f"{FLIGHT_TIMES}x{DISPERSIONS}x{GRIDS}x{MODES}-2"
+    half = DISPERSIONS // 2
+    spans = {"all": (0, DISPERSIONS - 1), "half": (0, half - 1), "rest": (half, DISPERSIONS - 1)}
     manifests = {
         (kind, part): folder / f"{kind}-{part}.yaml"
         for kind in ("fixed", "joint")
-        for part in ("all", "half")
+        for part in spans
     }
-    if (folder / "KEY").is_file() and (folder / "KEY").read_text() == key:
-        return manifests
-    folder.mkdir(parents=True, exist_ok=True)
-    xs = np.linspace(0.0, LENGTH, GRIDS)
-    points = {1001 + i: (float(x), 0.0, 0.0) for i, x in enumerate(xs)}
-    models = []
-    for ti in range(FLIGHT_TIMES):
-        name = f"t{10 * ti:03d}"
-        nastran.write_bdf(points, folder / f"{name}.bdf")
-        for d in range(DISPERSIONS):
-            sub = folder / f"d{d:03d}"
-            sub.mkdir(exist_ok=True)
-            nastran.write_f06(_modeset(ti, d), sub / f"{name}.f06", norm="max")
-        models.append(
-            f'  - {{name: {name}, time: {10.0 * ti}, source: "d{{dispersion:03d}}/{name}.f06", '
-            f"geometry: {name}.bdf}}"
-        )
+    names = [f"t{10 * ti:03d}" for ti in range(FLIGHT_TIMES)]
+    if not ((folder / "KEY").is_file() and (folder / "KEY").read_text() == key):
+        folder.mkdir(parents=True, exist_ok=True)
+        xs = np.linspace(0.0, LENGTH, GRIDS)
+        points = {1001 + i: (float(x), 0.0, 0.0) for i, x in enumerate(xs)}
+        for ti, name in enumerate(names):
+            nastran.write_bdf(points, folder / f"{name}.bdf")
+            for d in range(DISPERSIONS):
+                sub = folder / f"d{d:03d}"
+                sub.mkdir(exist_ok=True)
+                nastran.write_f06(_modeset(ti, d), sub / f"{name}.f06", norm="max")
+        (folder / "KEY").write_text(key)
+    models = [
+        f'  - {{name: {name}, time: {10.0 * ti}, source: "d{{dispersion:03d}}/{name}.f06", '
+        f"geometry: {name}.bdf}}"
+        for ti, name in enumerate(names)
+    ]
     fit = [1001 + i for i in range(0, GRIDS, FIT_EVERY)]
     grids = {"fixed": f"{{ids: {fit}}}", "joint": f"{{method: auto, count: {len(fit)}}}"}
     for (kind, part), path in manifests.items():
-        n = DISPERSIONS if part == "all" else DISPERSIONS // 2
-        path.write_text(_manifest(models, n, grids[kind]))
-    (folder / "KEY").write_text(key)
+        path.write_text(_manifest(models, spans[part], grids[kind]))
     return manifests
 
 
-def _command(manifest: Path, out: Path, *engine: str) -> dict:
-    """Wall seconds and the coordinator's peak RSS of one ``lsqi-prep build`` run."""
+def _start(manifest: Path, out: Path, *engine: str):
+    """Start one ``lsqi-prep build`` run: ``(process, peak file, command)``."""
+    if out.exists():
+        shutil.rmtree(out)
     peak = out.parent / f"{out.name}.peak"
     # A fixed table time, so the engines' tables can be compared byte for byte.
     env = {**os.environ, "SOURCE_DATE_EPOCH": "1704067200", "LSQI_BENCH_PEAK": str(peak)}
     cmd = [sys.executable, "-c", _RUNNER, "build", str(manifest), "-o", str(out), "--quiet"]
-    t0 = time.perf_counter()
-    p = subprocess.run([*cmd, *engine], capture_output=True, text=True, timeout=900, env=env)
-    seconds = time.perf_counter() - t0
+    p = subprocess.Popen(
+        [*cmd, *engine], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
+    )
+    return p, peak, " ".join([*cmd[3:], *engine])
+
+
+def _finish(run, out: Path) -> dict:
+    p, peak, what = run
+    text, _ = p.communicate(timeout=900)
     if p.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd[3:])} {' '.join(engine)}: exit {p.returncode}: {p}")
+        raise RuntimeError(f"{what}: exit {p.returncode}: {text}")
     index = json.loads((out / "index.json").read_text())
     return {
-        "seconds": seconds,
         "rss_MiB": float(peak.read_text()) if peak.is_file() else float("nan"),
         "failed": index["summary"]["failed"],
     }
+
+
+def _command(manifest: Path, out: Path, *engine: str) -> dict:
+    """Wall seconds and the coordinator's peak RSS of one ``lsqi-prep build`` run."""
+    t0 = time.perf_counter()
+    result = _finish(_start(manifest, out, *engine), out)
+    return {"seconds": time.perf_counter() - t0, **result}
+
+
+def _halves_at_once(first: Path, rest: Path, out: Path) -> dict:
+    """Wall seconds until two independent ``--jobs 1`` commands over the two halves of the
+    dispersions, started together, have both ended."""
+    t0 = time.perf_counter()
+    runs = [_start(first, out / "first", "--jobs", "1"), _start(rest, out / "rest", "--jobs", "1")]
+    try:
+        parts = zip(runs, ("first", "rest"), strict=True)
+        failed = sum(_finish(r, out / name)["failed"] for r, name in parts)
+    finally:
+        for p, _, _ in runs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    return {"seconds": time.perf_counter() - t0, "rss_MiB": float("nan"), "failed": failed}
+
+
+def _median(runs: list[dict]) -> dict:
+    """The run of median wall time (its memory and failures with it)."""
+    return sorted(runs, key=lambda r: r["seconds"])[len(runs) // 2]
 
 
 class _Cluster:
@@ -261,16 +307,36 @@ def run() -> dict:
     size = sum(p.stat().st_size for p in fixed.parent.rglob("*.f06")) / n / 1e6
     figures["f06 MB per model"] = size
     figures["load average before"] = os.getloadavg()[0]
-    runs = {}
+    samples: dict[str, list] = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        runs["1 worker"] = _command(fixed, tmp / "serial", "--jobs", "1")
-        runs["2 workers"] = _command(fixed, tmp / "pool", "--jobs", "2")
+        (tmp / "halves").mkdir()
+        commands = {
+            "1 worker": lambda: _command(fixed, tmp / "serial", "--jobs", "1"),
+            "2 workers": lambda: _command(fixed, tmp / "pool", "--jobs", "2"),
+            "two 1-worker commands on halves at once": lambda: _halves_at_once(
+                manifests["fixed", "half"], manifests["fixed", "rest"], tmp / "halves"
+            ),
+        }
+        cluster = _Cluster(tmp)
         try:
-            with _Cluster(tmp) as address:
-                runs["dask 2 workers"] = _command(fixed, tmp / "dask", "--scheduler", address)
+            address = cluster.__enter__()
         except (ImportError, RuntimeError) as e:
+            cluster.__exit__(None, None, None)  # whatever did start
+            cluster = None
             figures["dask"] = f"not run: {e}"
+        else:
+            commands["dask 2 workers"] = lambda: _command(
+                fixed, tmp / "dask", "--scheduler", address
+            )
+        try:
+            for _ in range(REPEAT):  # the engines take turns
+                for name, command in commands.items():
+                    samples.setdefault(name, []).append(command())
+        finally:
+            if cluster is not None:
+                cluster.__exit__(None, None, None)
+        runs = {name: _median(s) for name, s in samples.items()}
         same = all(
             (tmp / "serial" / f"d{d:03d}.h5").read_bytes()
             == (tmp / k / f"d{d:03d}.h5").read_bytes()
@@ -283,13 +349,22 @@ def run() -> dict:
             part: _command(manifests["joint", part], tmp / f"joint-{part}", "--jobs", "2")
             for part in ("half", "all")
         }
+    figures["runs of each command (medians below)"] = REPEAT
     for name, r in runs.items():
         figures[f"{name}: models/s"] = n / r["seconds"]
-        figures[f"{name}: coordinator peak RSS MiB"] = r["rss_MiB"]
+        if r["rss_MiB"] == r["rss_MiB"]:
+            figures[f"{name}: coordinator peak RSS MiB"] = r["rss_MiB"]
         if r["failed"]:
             figures[f"{name}: failed"] = r["failed"]
     one, two = runs["1 worker"], runs["2 workers"]
+    ceiling = runs["two 1-worker commands on halves at once"]
     figures["2 workers / 1 worker (aim >= 1.7)"] = one["seconds"] / two["seconds"]
+    figures["two halves at once / 1 worker (this machine's ceiling for 2 workers)"] = (
+        one["seconds"] / ceiling["seconds"]
+    )
+    figures["2 workers / two halves at once (the pool's own efficiency)"] = (
+        ceiling["seconds"] / two["seconds"]
+    )
     if "dask 2 workers" in runs:
         figures["dask / process pool (aim >= 0.85)"] = (
             two["seconds"] / runs["dask 2 workers"]["seconds"]
