@@ -373,15 +373,15 @@ def test_flipped_bytes_are_detected(tmp_path, compress, name, filters):
 
 def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     calls = []
-    original = writer._create_dataset
+    original = writer._Objects.dataset
 
     def failing(*args, **kw):
-        calls.append(args[1])
+        calls.append(args[2])  # (objects, group id, name, ...)
         if len(calls) == 6:
             raise RuntimeError("disk full")
         return original(*args, **kw)
 
-    monkeypatch.setattr(writer, "_create_dataset", failing)
+    monkeypatch.setattr(writer._Objects, "dataset", failing)
     with pytest.raises(RuntimeError, match="disk full"):
         write_table(tmp_path / "t.h5", make_content())
     assert len(calls) == 6

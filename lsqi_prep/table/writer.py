@@ -231,42 +231,117 @@ def _image(content: TableContent, schema: Schema, compress: bool) -> bytes:
     fapl.set_fclose_degree(h5py.h5f.CLOSE_STRONG)
     fapl.set_fileobj_driver(h5py.h5fd.fileobj_driver, buf)
     fcpl = h5py.h5p.create(h5py.h5p.FILE_CREATE)
-    fcpl.set_obj_track_times(False)  # the root group's header; _group does the others
+    fcpl.set_obj_track_times(False)  # the root group's header; _Objects does the others
     fid = h5py.h5f.create(f"table-{id(buf)}".encode(), h5py.h5f.ACC_TRUNC, fcpl=fcpl, fapl=fapl)
     with h5py.File(fid) as f:
-        _write_all(f, content, schema, compress)
+        _write_all(_Objects(f, compress), content, schema)
     return buf.getvalue()
 
 
-def _group(f: h5py.File, path: str) -> h5py.Group:
-    """The group at ``path``, opened or created (parents first, as the schema lists them)
-    untimed.  The caller closes it (``.id.close()``) before it opens the next object."""
-    if path in f:
-        return h5py.Group(h5py.h5g.open(f.id, path.encode("ascii")))
-    parent, name = path.rsplit("/", 1)
-    gcpl = h5py.h5p.create(h5py.h5p.GROUP_CREATE)
-    gcpl.set_obj_track_times(False)
-    pid = h5py.h5g.open(f.id, (parent or "/").encode("ascii"))
-    try:
-        return h5py.Group(h5py.h5g.create(pid, name.encode("ascii"), gcpl=gcpl))
-    finally:
-        pid.close()
+class _Objects:
+    """One image's HDF5 objects and the property lists, types and dataspaces they are made
+    with.  A table has some twenty datasets and thirty attributes a model, of a handful of
+    types and shapes: each list, type and dataspace is made once here (HDF5 copies them into
+    every object it creates) and the groups made so far are remembered, which halves the
+    image's cost against making them per object through h5py's high-level calls."""
+
+    def __init__(self, f: h5py.File, compress: bool):
+        self.f, self.compress = f, compress
+        self.gcpl = h5py.h5p.create(h5py.h5p.GROUP_CREATE)
+        self.gcpl.set_obj_track_times(False)
+        self.groups = {"/"}
+        self._dcpl: dict = {}
+        self._types: dict = {}
+        self._spaces: dict = {}
+
+    def group(self, path: str) -> h5py.h5g.GroupID:
+        """The group at ``path``, opened or created untimed (parents first, as the schema
+        lists them).  The caller closes it before it opens the next object."""
+        if path in self.groups:
+            return h5py.h5g.open(self.f.id, path.encode("ascii"))
+        parent, name = path.rsplit("/", 1)
+        pid = h5py.h5g.open(self.f.id, (parent or "/").encode("ascii"))
+        try:
+            gid = h5py.h5g.create(pid, name.encode("ascii"), gcpl=self.gcpl)
+        finally:
+            pid.close()
+        self.groups.add(path)
+        return gid
+
+    def space(self, shape: tuple) -> h5py.h5s.SpaceID:
+        space = self._spaces.get(shape)
+        if space is None:
+            if shape == ():
+                space = h5py.h5s.create(h5py.h5s.SCALAR)
+            else:
+                space = h5py.h5s.create_simple(shape)
+            self._spaces[shape] = space
+        return space
+
+    def type(self, dtype: np.dtype, logical: int) -> h5py.h5t.TypeID:
+        key = (dtype.str, logical)
+        tid = self._types.get(key)
+        if tid is None:
+            tid = self._types[key] = h5py.h5t.py_create(dtype, logical=logical)
+        return tid
+
+    def attribute(self, gid: h5py.h5g.GroupID, name: str, arr: np.ndarray) -> None:
+        """Write an attribute through an id closed here, at once (see :func:`_write_all`)."""
+        tid = self.type(arr.dtype, 0)
+        aid = h5py.h5a.create(gid, name.encode("ascii"), tid, self.space(arr.shape))
+        try:
+            aid.write(np.ascontiguousarray(arr))
+        finally:
+            aid.close()
+
+    def dataset(self, gid: h5py.h5g.GroupID, name: str, arr: np.ndarray, fill) -> None:
+        # Every dataset is chunked, because fletcher32 (and the filters) exist only for
+        # chunked layout; a small dataset is one chunk covering all of it.  The fill value is
+        # one no data can take, so that a chunk HDF5 cannot find shows (layout.FILL).
+        if arr.size and arr.nbytes <= SINGLE_CHUNK_BYTES and arr.dtype.kind in "iuf":
+            self._single_chunk(gid, name, arr, fill)
+            return
+        # Text, empty and large datasets: h5py's choices (its chunk guess for the latter two).
+        opts = {"compression": "gzip", "compression_opts": _GZIP_LEVEL, "shuffle": True}
+        ds = h5py.Group(gid).create_dataset(
+            name,
+            data=arr,
+            chunks=arr.shape if arr.size and arr.nbytes <= SINGLE_CHUNK_BYTES else True,
+            fletcher32=True,
+            fillvalue=fill,
+            track_times=False,
+            **(opts if self.compress and arr.dtype.kind != "f" else {}),
+        )
+        ds.id.close()
+
+    def _single_chunk(self, gid, name: str, arr: np.ndarray, fill) -> None:
+        """A numeric dataset of one chunk, through HDF5's own calls: the objects and the
+        bytes ``create_dataset`` makes with the options above, without its argument
+        handling."""
+        gzip = self.compress and arr.dtype.kind != "f"
+        key = (arr.dtype.str, gzip)
+        dcpl = self._dcpl.get(key)
+        if dcpl is None:
+            dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+            dcpl.set_chunk(arr.shape)
+            if gzip:
+                dcpl.set_shuffle()
+                dcpl.set_deflate(_GZIP_LEVEL)
+            dcpl.set_fletcher32()
+            dcpl.set_fill_value(np.array(fill))
+            dcpl.set_obj_track_times(False)
+            self._dcpl[key] = dcpl
+        else:
+            dcpl.set_chunk(arr.shape)  # the filters and the fill value stay as set
+        tid = self.type(arr.dtype, 1)
+        dsid = h5py.h5d.create(gid, name.encode("ascii"), tid, self.space(arr.shape), dcpl=dcpl)
+        try:
+            dsid.write(h5py.h5s.ALL, h5py.h5s.ALL, arr)
+        finally:
+            dsid.close()
 
 
-def _attribute(grp: h5py.Group, name: str, arr: np.ndarray) -> None:
-    """Write an attribute through ids closed here, at once (see :func:`_write_all`)."""
-    if arr.shape == ():
-        space = h5py.h5s.create(h5py.h5s.SCALAR)
-    else:
-        space = h5py.h5s.create_simple(arr.shape)
-    aid = h5py.h5a.create(grp.id, name.encode("ascii"), h5py.h5t.py_create(arr.dtype), space)
-    try:
-        aid.write(np.ascontiguousarray(arr))
-    finally:
-        aid.close()
-
-
-def _write_all(f: h5py.File, content: TableContent, schema: Schema, compress: bool) -> None:
+def _write_all(objects: _Objects, content: TableContent, schema: Schema) -> None:
     # Every HDF5 object is closed explicitly before the next one is made.  Where objects are
     # left to the garbage collector, something else holding a Python reference for a moment
     # (a profiler sampling stack frames, as Dask workers run) delays a close, and the order in
@@ -278,15 +353,15 @@ def _write_all(f: h5py.File, content: TableContent, schema: Schema, compress: bo
         for path, subst in instances(schema, g, list(models)):
             ctx = models[subst[src]] if src in subst else content
             dims = scopes.setdefault(subst.get(src), {})
-            grp = _group(f, path)
+            gid = objects.group(path)
             try:
-                _write_members(grp, g, path, ctx, subst, content, dims, compress)
+                _write_members(objects, gid, g, path, ctx, subst, content, dims)
             finally:
-                grp.id.close()
+                gid.close()
 
 
-def _write_members(grp, g, path, ctx, subst, content, dims, compress) -> None:
-    """The members of one schema group instance ``path`` into the open group ``grp``."""
+def _write_members(objects: _Objects, gid, g, path, ctx, subst, content, dims) -> None:
+    """The members of one schema group instance ``path`` into the open group ``gid``."""
     for m in g.members:
         value = _writer_value(m, ctx, subst, content)
         where = member_path(path, m)
@@ -300,9 +375,9 @@ def _write_members(grp, g, path, ctx, subst, content, dims, compress) -> None:
         if problem:
             raise TableError(f"{where}: {problem}")
         if m.kind == "attribute":
-            _attribute(grp, m.name, arr)
+            objects.attribute(gid, m.name, arr)
         else:
-            _create_dataset(grp, m.name, arr, compress, FILL[m.dtype])
+            objects.dataset(gid, m.name, arr, FILL[m.dtype])
 
 
 def _writer_value(m: Member, ctx, subst: dict, content: TableContent):
@@ -362,45 +437,3 @@ def _to_array(m: Member, value, where: str) -> np.ndarray:
             f"found dtype {arr.dtype}"
         )
     return np.ascontiguousarray(arr, dtype=m.dtype)
-
-
-def _create_dataset(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool, fill) -> None:
-    # Every dataset is chunked, because fletcher32 (and the filters) exist only for chunked
-    # layout; a small dataset is one chunk covering all of it.  The fill value is one no data
-    # can take, so that a chunk HDF5 cannot find shows (layout.FILL).
-    if arr.size and arr.nbytes <= SINGLE_CHUNK_BYTES and arr.dtype.kind in "iuf":
-        _single_chunk(grp, name, arr, compress, fill)
-        return
-    # Text, empty and large datasets: h5py's choices (its chunk guess for the latter two).
-    opts = {"compression": "gzip", "compression_opts": _GZIP_LEVEL, "shuffle": True}
-    ds = grp.create_dataset(
-        name,
-        data=arr,
-        chunks=arr.shape if arr.size and arr.nbytes <= SINGLE_CHUNK_BYTES else True,
-        fletcher32=True,
-        fillvalue=fill,
-        track_times=False,
-        **(opts if compress and arr.dtype.kind != "f" else {}),
-    )
-    ds.id.close()
-
-
-def _single_chunk(grp: h5py.Group, name: str, arr: np.ndarray, compress: bool, fill) -> None:
-    """A numeric dataset of one chunk, through HDF5's own calls: the objects and the bytes
-    ``create_dataset`` makes with the options above, without its argument handling (a table
-    has some twenty datasets a model)."""
-    dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
-    dcpl.set_chunk(arr.shape)
-    if compress and arr.dtype.kind != "f":
-        dcpl.set_shuffle()
-        dcpl.set_deflate(_GZIP_LEVEL)
-    dcpl.set_fletcher32()
-    dcpl.set_fill_value(np.array(fill))
-    dcpl.set_obj_track_times(False)
-    tid = h5py.h5t.py_create(arr.dtype, logical=1)
-    space = h5py.h5s.create_simple(arr.shape)
-    dsid = h5py.h5d.create(grp.id, name.encode("ascii"), tid, space, dcpl=dcpl)
-    try:
-        dsid.write(h5py.h5s.ALL, h5py.h5s.ALL, arr)
-    finally:
-        dsid.close()
