@@ -182,6 +182,24 @@ class ModeSet:
             raise SelectionError(f"point {point_id} is not in the mode set")
         return str(self.point_types[i[0]])
 
+    def types_of(self, point_ids) -> np.ndarray:
+        """The types (``G``, ``S``, ``E``) of ``point_ids`` ((n,) int): (n,) <U1.
+
+        Raises
+        ------
+        SelectionError
+            Naming the first point that is not in the mode set.
+        """
+        want = np.asarray(point_ids, dtype=np.int64).reshape(-1)
+        have = self.point_ids
+        order = np.argsort(have, kind="stable")  # the first of repeated ids, as listed
+        pos = np.clip(np.searchsorted(have, want, sorter=order), 0, max(have.size - 1, 0))
+        rows = order[pos] if have.size else np.zeros(want.size, dtype=np.int64)
+        ok = have[rows] == want if have.size else np.zeros(want.size, dtype=bool)
+        if not np.all(ok):
+            raise SelectionError(f"point {int(want[~ok][0])} is not in the mode set")
+        return self.point_types[rows]
+
     def describe(self) -> str:
         src = self.provenance.path if self.provenance else "<memory>"
         sc = "" if self.subcase is None else f" subcase {self.subcase}"
@@ -260,8 +278,9 @@ class ModeSet:
         kept = self.dofs[rows]
         pids, first = np.unique(kept[:, 0], return_index=True)
         pids = kept[np.sort(first), 0]
-        types = np.array([self.point_type(p) for p in pids], dtype="<U1")
-        return self.replace(dofs=kept, shapes=self.shapes[rows], point_ids=pids, point_types=types)
+        return self.replace(
+            dofs=kept, shapes=self.shapes[rows], point_ids=pids, point_types=self.types_of(pids)
+        )
 
     def mass_normalized(self) -> ModeSet:
         """Modes scaled to unit generalized mass.

@@ -458,11 +458,10 @@ def model_dofs(ms: ModeSet, point_ids, components) -> np.ndarray:
     """The ``(point, component)`` rows at ``point_ids`` that this model has (grid points get
     ``components``; scalar points component 0): (m, 2) int64, in the order of ``point_ids``."""
     have = set(ms.point_ids.tolist())
+    present = [p for p in point_ids if p in have]
     rows = []
-    for p in point_ids:
-        if p not in have:
-            continue
-        if ms.point_type(p) == "G":
+    for p, kind in zip(present, ms.types_of(present).tolist(), strict=True):
+        if kind == "G":
             rows.extend((p, c) for c in components)
         else:
             rows.append((p, 0))

@@ -49,6 +49,15 @@ def test_restrict_keeps_order_and_names_missing_dofs():
         ms.restrict([(1, 1), (9, 2), (1, 2)])
 
 
+def test_point_types_follow_the_points_asked_for():
+    ms = _ms()
+    assert ms.types_of([7, 1, 7, 2]).tolist() == ["S", "G", "S", "G"]
+    assert ms.point_type(7) == "S"
+    assert ms.restrict([(7, 0), (2, 2)]).point_types.tolist() == ["S", "G"]
+    with pytest.raises(SelectionError, match="point 5 is not in the mode set"):
+        ms.types_of([1, 5, 9])
+
+
 def test_mass_normalization_divides_by_sqrt_generalized_mass():
     ms = _ms()
     mn = ms.mass_normalized()
