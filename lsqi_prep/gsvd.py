@@ -473,7 +473,13 @@ def factor_checks(
     whole = isinstance(probes, numbers.Integral) and not isinstance(probes, bool)
     if probes is not None and not (whole and probes >= 1):
         raise FactorArgumentError(f"probes: expected a whole number >= 1, found {probes!r}")
+    return _factor_checks(A, w, U, c, s, X, V, probes)
 
+
+def _factor_checks(A, w, U, c, s, X, V, probes, sv_a=None) -> FactorChecks:
+    """Kernel of :func:`factor_checks`; trusts its (converted, shape-checked) inputs.
+    ``sv_a``: the singular values of ``A`` when the caller has them already."""
+    m, k = A.shape
     with np.errstate(all="ignore"):
         eye = np.eye(k)
         sv_x = _singular_values(X)
@@ -481,7 +487,7 @@ def factor_checks(
         norm_b = float(np.max(np.abs(w))) if k else 0.0
         unit = float(np.max(np.abs(c * c + s * s - 1.0))) if k else 0.0
         if probes is None:
-            sv_a = _singular_values(A)
+            sv_a = _singular_values(A) if sv_a is None else sv_a
             norm_a = sv_a[0] if k else 0.0
             norm_x = sv_x[0] if k else 0.0
             cond_a = _cond(sv_a)
@@ -595,7 +601,8 @@ def gsvd_factors(A: np.ndarray, w: np.ndarray) -> GsvdFactors:
             f"(singular values {sv[0]:.3g} .. {sv[-1]:.3g}); choose other DOFs or fewer modes"
         )
     U, c, s, X, V = _gsvd(A, w)
-    checks = factor_checks(A, w, U, c, s, X, V)
+    # The singular values of A just computed are the ones the checks need (A is finite).
+    checks = _factor_checks(A, w, U, c, s, X, V, None, sv)
     return GsvdFactors(
         U=frozen(U),
         c=frozen(c),
