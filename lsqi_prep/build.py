@@ -184,7 +184,11 @@ def build_table(
         length_scale=1.0 if man.length_scale is None else float(man.length_scale),
     )
     found: list = []
-    write_table(output, content, warnings=found)
+    checked = {
+        m.record.name: {"displacement": m.displacement.checks, "velocity": m.velocity.checks}
+        for m in models
+    }
+    write_table(output, content, warnings=found, checked=checked)
     # Exactly what `validate` would report of this table, both factor sets.
     warnings = [f"{f.path}: {f.message}" for f in found]
     summary = [

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from lsqi_prep.errors import TableError
-from lsqi_prep.gsvd import gsvd_factors
+from lsqi_prep.gsvd import factor_checks, gsvd_factors
 from lsqi_prep.table import (
     TableContent,
     TableModel,
@@ -369,6 +369,51 @@ def test_flipped_bytes_are_detected(tmp_path, compress, name, filters):
 
 
 # ---------------------------------------------------------------- atomic writes
+
+
+SETS = ("displacement", "velocity")
+
+
+def _checks(model: TableModel) -> dict:
+    """The factor checks of the model's arrays, as a build has them from factoring."""
+    return {
+        fs: factor_checks(model.shapes, **{n: getattr(model, fs)[n] for n in "wUcsXV"})
+        for fs in ("displacement", "velocity")
+    }
+
+
+def test_checks_computed_already_are_judged_not_computed_again(tmp_path):
+    content = make_content()
+    found, again = [], []
+    plain = write_table(tmp_path / "a.h5", content, warnings=found).read_bytes()
+    checked = {m.name: _checks(m) for m in content.models}
+    given = write_table(tmp_path / "b.h5", content, warnings=again, checked=checked)
+    assert given.read_bytes() == plain and again == found
+    # What is given is what is judged: a residual the factors do not have refuses the write.
+    name = content.models[0].name
+    checked[name]["velocity"] = dataclasses.replace(checked[name]["velocity"], a_residual=1.0)
+    with pytest.raises(TableError, match=rf"not written.*/models/{name}/velocity: "):
+        write_table(tmp_path / "c.h5", content, checked=checked)
+    assert not (tmp_path / "c.h5").exists()
+
+
+def test_checks_of_rows_the_writer_reorders_are_computed_afresh(tmp_path):
+    content = make_content()
+    model = content.models[0]
+    checked = {model.name: _checks(model)}
+    checked[model.name]["velocity"] = dataclasses.replace(
+        checked[model.name]["velocity"], a_residual=1.0
+    )
+    order = np.arange(len(model.dofs))[::-1]  # stored ascending: the writer sorts them back
+    turned = dataclasses.replace(
+        model,
+        dofs=model.dofs[order],
+        shapes=model.shapes[order],
+        **{fs: {**getattr(model, fs), "U": getattr(model, fs)["U"][order]} for fs in SETS},
+    )
+    content = dataclasses.replace(content, models=[turned, *content.models[1:]])
+    write_table(tmp_path / "t.h5", content, checked=checked)  # the bad residual is not used
+    assert validate_table(tmp_path / "t.h5") == []
 
 
 def test_failed_write_leaves_nothing(tmp_path, monkeypatch):

@@ -65,6 +65,7 @@ def content_findings(
     thresholds: Mapping[str, float] | None = None,
     probes: int | None = None,
     sorted_rows: bool = True,
+    checked: Mapping[str, Mapping[str, FactorChecks]] | None = None,
 ) -> list[Finding]:
     """Every check of a table's numbers; empty for a sound table.
 
@@ -80,6 +81,11 @@ def content_findings(
     sorted_rows : bool
         Require ``dofs`` in ascending ``(point, component)`` order (format 1.1 and later);
         unique rows are required in any case.
+    checked : mapping, optional
+        Model name -> factor set -> the :func:`lsqi_prep.gsvd.factor_checks` of exactly that
+        model's arrays (``shapes`` and the set's ``w``, ``U``, ``c``, ``s``, ``X``, ``V``),
+        computed already (a build has them from factoring); those are judged instead of being
+        computed again.  Only without ``probes``.
 
     Returns
     -------
@@ -123,8 +129,9 @@ def content_findings(
                         value=float(rho),
                     )
                 )
+    checked = {} if checked is None or probes is not None else checked
     for model in content.models:
-        out += _model_findings(model, th, probes, sorted_rows)
+        out += _model_findings(model, th, probes, sorted_rows, checked.get(model.name, {}))
     return out
 
 
@@ -154,15 +161,16 @@ def findings_message(found: Sequence[Finding], limit: int = 5) -> str:
 
 
 def _factor_set(
-    model: TableModel, name: str, th: dict, probes: int | None
+    model: TableModel, name: str, th: dict, probes: int | None, checks: FactorChecks | None = None
 ) -> tuple[list[Finding], FactorChecks]:
-    f = getattr(model, name)
-    m, k = np.shape(model.shapes)
-    if probes is not None and m * k * k < _PROBE_WORK:
-        probes = None
-    checks = factor_checks(
-        model.shapes, f["w"], f["U"], f["c"], f["s"], f["X"], f.get("V"), probes=probes
-    )
+    if checks is None:
+        f = getattr(model, name)
+        m, k = np.shape(model.shapes)
+        if probes is not None and m * k * k < _PROBE_WORK:
+            probes = None
+        checks = factor_checks(
+            model.shapes, f["w"], f["U"], f["c"], f["s"], f["X"], f.get("V"), probes=probes
+        )
     found = [
         Finding(
             f"factors.{g.code}",
@@ -178,7 +186,9 @@ def _factor_set(
     return found, checks
 
 
-def _model_findings(model: TableModel, th: dict, probes, sorted_rows: bool) -> list[Finding]:
+def _model_findings(
+    model: TableModel, th: dict, probes, sorted_rows: bool, checked: Mapping
+) -> list[Finding]:
     base = f"/models/{model.name}"
     out = []
 
@@ -233,7 +243,7 @@ def _model_findings(model: TableModel, th: dict, probes, sorted_rows: bool) -> l
     if not numeric_ok:
         return out  # identities of non-finite or misshapen numbers tell nothing more
     for fs in FACTOR_SETS:
-        found, checks = _factor_set(model, fs, th, probes)
+        found, checks = _factor_set(model, fs, th, probes, checked.get(fs))
         out += found
         _stored_findings(model, fs, checks, th, add)
     return out

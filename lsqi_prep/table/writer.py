@@ -59,6 +59,7 @@ def write_table(
     schema: Schema | None = None,
     compress: bool = True,
     warnings: list | None = None,
+    checked: Mapping | None = None,
 ) -> Path:
     """Write a lookup table, atomically.
 
@@ -88,6 +89,11 @@ def write_table(
     warnings : list, optional
         Receives the content's findings that are not errors (what ``validate`` would report
         as warnings), for the caller to show.
+    checked : mapping, optional
+        Model name -> factor set -> the :class:`~lsqi_prep.gsvd.FactorChecks` of exactly the
+        arrays of that model as given (a build has them from factoring): judged as they are
+        rather than computed again, for the models whose rows are already in stored order
+        (reordered rows round the checks' sums differently, so those are computed afresh).
 
     Returns
     -------
@@ -107,13 +113,17 @@ def write_table(
     if not isinstance(content, TableContent):
         raise TableError(f"content: expected a TableContent, found {type(content).__name__}")
     _check_content(content, schema)
+    stored = [_rows_sorted(m) for m in content.models]
+    checked = {
+        m.name: checked[m.name]
+        for m, s in zip(content.models, stored, strict=True)
+        if s is m and checked is not None and m.name in checked
+    }
     content = dataclasses.replace(
-        content,
-        models=[_rows_sorted(m) for m in content.models],
-        created_utc=content.created_utc or _now_utc(),
+        content, models=stored, created_utc=content.created_utc or _now_utc()
     )
     image = _image(content, schema, compress)
-    findings = content_findings(content)
+    findings = content_findings(content, checked=checked)
     found = errors(findings)
     if warnings is not None:
         warnings.extend(f for f in findings if f.severity != "error")
