@@ -18,7 +18,9 @@ would also count the peak of the process that started it, which the kernel carri
 the manifest's fixed gridpoints and with a joint selection (``method: auto``), whose sample's
 candidate rows the coordinator holds while it chooses.  The reader time of a model is the time
 the readers take for its f06 (with the build's point filter) and its bulk data, each read
-afresh, measured in this process.
+afresh, measured in this process.  The package's modules are byte-compiled first, as an
+installed package's are (pip compiles them): a checkout run with ``PYTHONDONTWRITEBYTECODE=1``
+would otherwise compile every module it imports at every start, a cost no user's command has.
 
 Every timed command runs ``REPEAT`` times, the engines taking turns, and the figures are the
 medians.  Beside the engines, the same work split into two independent ``--jobs 1`` commands
@@ -31,6 +33,7 @@ virtual machine's cores may be shared with its neighbours).  Set ``LSQI_BENCH_QU
 
 from __future__ import annotations
 
+import compileall
 import json
 import os
 import shutil
@@ -299,6 +302,7 @@ def _reader_times(manifest: Path) -> list[float]:
 
 
 def run() -> dict:
+    compileall.compile_dir(ROOT / "lsqi_prep", quiet=1)
     manifests = generate(ROOT / "build" / "bench-dispersions")
     fixed = manifests["fixed", "all"]
     n = FLIGHT_TIMES * DISPERSIONS
