@@ -20,7 +20,8 @@ candidate rows the coordinator holds while it chooses.  The reader time of a mod
 the readers take for its f06 (with the build's point filter) and its bulk data, each read
 afresh, measured in this process.  The package's modules are byte-compiled first, as an
 installed package's are (pip compiles them): a checkout run with ``PYTHONDONTWRITEBYTECODE=1``
-would otherwise compile every module it imports at every start, a cost no user's command has.
+would otherwise compile every module it imports at every start, a cost no user's command has
+(``benchmarks/run.py`` does the same for all of ``make bench``).
 
 Every timed command runs ``REPEAT`` times, the engines taking turns, and the figures are the
 medians.  Beside the engines, the same work split into two independent ``--jobs 1`` commands

@@ -5,10 +5,16 @@ time of ``Transition.apply`` at the paper's size (53 gridpoints x 2 lateral comp
 modes), the build time per model of the bundled sample set, and then the reader, C runtime,
 gridpoint selection and table-loading benchmarks (``benchmarks/bench_*.py``).  Set
 ``LSQI_BENCH_QUICK=1`` for small sizes.
+
+The package's modules are byte-compiled first, as pip compiles an installed package: a checkout
+run with ``PYTHONDONTWRITEBYTECODE=1`` would otherwise compile every module it imports at every
+start of a command, a cost no user's command has, and every whole-command figure (start-up,
+``transition --stream``, ``inspect``, the dispersed builds) would carry it.
 """
 
 from __future__ import annotations
 
+import compileall
 import importlib.util
 import os
 import statistics
@@ -208,6 +214,7 @@ def _print_dict(title: str, figures: dict) -> None:
 
 
 def main() -> int:
+    compileall.compile_dir(ROOT / "lsqi_prep", quiet=1)
     rng = np.random.default_rng(2012)
     try:
         from threadpoolctl import threadpool_info
