@@ -11,17 +11,16 @@ atomically (:mod:`.table`).
 from __future__ import annotations
 
 import dataclasses
-import datetime
-import os
 import time as _time
 
 from . import __version__
-from .errors import LsqiError, SelectionError
+from .errors import SelectionError
 from .factors import FactoredModel, factor_model
 from .gridpoints.plan import plan_fit
 from .load import Progress, load_models
 from .manifest import Manifest
 from .prepare import PreparedModel
+from .reproducible import source_date_utc
 from .runtime import rows_of
 from .segments import Segment, plan_segments
 from .table import TableContent, TableTransition, write_table
@@ -53,20 +52,6 @@ class BuildSummary:
     warnings: list
     read_seconds: float = 0.0
     segments: list = dataclasses.field(default_factory=list)
-
-
-def source_date_utc(environ=os.environ) -> str | None:
-    """The table time that ``SOURCE_DATE_EPOCH`` (seconds since 1970, UTC) fixes, or None.
-
-    A build with it set writes the same bytes whatever the clock says.
-    """
-    value = environ.get("SOURCE_DATE_EPOCH")
-    if not value:
-        return None
-    if not value.isdigit():
-        raise LsqiError(f"SOURCE_DATE_EPOCH: expected seconds since 1970, found {value!r}")
-    stamp = datetime.datetime.fromtimestamp(int(value), datetime.UTC)
-    return stamp.strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def factor_models(

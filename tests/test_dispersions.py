@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import h5py
@@ -13,7 +15,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from lsqi_prep import runtime
+from lsqi_prep import load, runtime
 from lsqi_prep.build import build_table
 from lsqi_prep.check import run_checks
 from lsqi_prep.cli import main
@@ -183,6 +185,22 @@ def test_pool_gives_the_same_bytes(sample, serial, tmp_path):
         assert (tmp_path / name).read_bytes() == (out / name).read_bytes(), name
 
 
+def test_a_coordinator_with_the_manifests_points_imports_none_of_the_build(sample, tmp_path):
+    # The workers build; the command itself only expands the manifest and collects results.
+    code = (
+        "import atexit, sys\n"
+        "atexit.register(lambda: print(sorted(m for m in ('scipy', 'h5py') if m in sys.modules)))\n"
+        "from lsqi_prep.cli import main\n"
+        f"sys.argv = ['lsqi-prep', 'build', {str(sample / 'manifest.yaml')!r}, '-o', "
+        f"{str(tmp_path / 'out')!r}, '--quiet', '--jobs', '2']\n"
+        "main()\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"
+    assert json.loads((tmp_path / "out" / "index.json").read_text())["summary"]["failed"] == 0
+
+
 def _datasets(path):
     out = {}
 
@@ -327,7 +345,7 @@ def test_joint_selection_reads_candidate_rows_and_chooses_as_over_whole_models(
         np.testing.assert_array_equal(pm.modes.shapes, full.modes.restrict(rows).shapes)
     # The same choice as over the whole models.
     chosen, figures, _ = joint_gridpoints(man, SerialEngine(), SETTINGS)
-    monkeypatch.setattr(tasks, "fit_rows", lambda man, pm: pm)
+    monkeypatch.setattr(load, "fit_rows", lambda man, pm: pm)
     assert joint_gridpoints(man, SerialEngine(), SETTINGS) == (chosen, figures, {})
 
 

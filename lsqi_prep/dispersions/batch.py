@@ -18,9 +18,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..errors import LsqiError, ManifestError, SelectionError
-from ..gridpoints.plan import Group, gridpoint_groups, pick_group
 from ..manifest import Manifest
-from ..segments import plan_segments, segment_of
 from . import index
 from .tasks import (
     DispersionResult,
@@ -98,6 +96,12 @@ def joint_gridpoints(man: Manifest, engine, settings: Settings):
     if not auto or spec.gridpoints == "each":
         how = "explicit" if not auto else "each"
         return None, {"selection": how, "method": man.gridpoints.method}, {}
+
+    # Only a joint selection needs these (and scipy with them): a set with the manifest's
+    # points has the coordinator import none of the build.
+    from ..gridpoints.plan import Group, gridpoint_groups, pick_group
+    from ..segments import plan_segments, segment_of
+
     sample = spec.selection_sample()
     tasks = [DispersionTask(man, d, "", None, "", settings) for d in sample]
     prepared, points, failures = {}, {}, {}

@@ -11,6 +11,11 @@ to the task alone (the thread limit with threadpoolctl, the time as the table's
 ``created_utc``), so a worker started without them writes the same bytes.  A task runs with
 the C heap keeping what it frees (:mod:`.heap`: Dask's workers are started with glibc tuned to
 hand every large block back at once, which cost a task a third of its time).
+
+The coordinator imports this module to name the task functions and make the tasks; the build's
+own modules (numpy's linear algebra, scipy, h5py) are imported by the functions that run on the
+workers, where :mod:`.worker` has them ready, so a coordinator with nothing to choose never
+imports them and leaves both cores to the workers.
 """
 
 from __future__ import annotations
@@ -22,12 +27,10 @@ import os
 import time
 from pathlib import Path
 
-from ..build import build_table, source_date_utc
 from ..errors import LsqiError
-from ..load import fit_rows, load_models
 from ..manifest import Manifest
 from ..modeset import file_sha256
-from ..table import validate_table
+from ..reproducible import source_date_utc
 from .heap import reusing_heap
 
 #: Environment variables that set the BLAS thread count, in the order they are looked at.
@@ -157,6 +160,8 @@ def selection_digest(gridpoints: tuple | None) -> str:
 
 def _unchanged(task: DispersionTask, man: Manifest) -> dict | None:
     """The input digests when ``task.previous`` still describes a valid table, else None."""
+    from ..table import validate_table
+
     prev = task.previous
     out = Path(task.output)
     if (
@@ -178,6 +183,8 @@ def _unchanged(task: DispersionTask, man: Manifest) -> dict | None:
 def build_dispersion(task: DispersionTask) -> DispersionResult:
     """Build (or, on resume, keep) one dispersion's table.  Never raises for bad input: a
     broken model fails its dispersion only, with the message."""
+    from ..build import build_table
+
     t0 = time.perf_counter()
     d = task.dispersion
     try:
@@ -249,6 +256,8 @@ def selection_models(task: DispersionTask) -> tuple | str:
         The points of each model at the pool, all components (what the segments are planned
         from).
     """
+    from ..load import fit_rows, load_models
+
     try:
         with _limits(task.settings), reusing_heap():
             man = task.manifest.for_dispersion(task.dispersion)
