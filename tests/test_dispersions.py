@@ -440,3 +440,10 @@ def test_samples_command_writes_a_seeded_set(tmp_path):
     man = load_manifest(tmp_path / "manifest.yaml")
     assert man.dispersions.ids == (0, 1) and len(man.for_dispersion(1).models) == 11
     assert os.path.getsize(tmp_path / "dispersions.csv") > 0
+
+
+def test_sample_dispersions_over_times_without_the_staging(tmp_path):
+    dispersed.generate_dispersions(tmp_path, 1, times=(60.0, 75.0))
+    man = load_manifest(tmp_path / "manifest.yaml")
+    assert [(t.from_, t.to) for t in man.transitions] == [("t060", "t075")]
+    assert "energy_retention" not in (tmp_path / "manifest.yaml").read_text()

@@ -131,8 +131,9 @@ def _manifest(models: list[SampleModel], source: str = "f06", companion: str | N
 
 def transition_lines(models: list[SampleModel]) -> list[str]:
     """The manifest's ``transitions:`` items: sequential, and at staging only the upper
-    stage's share of the energy kept (:func:`staging_energy_retention`)."""
-    i_stage = next(i for i, m in enumerate(models) if m.stick.staged)
+    stage's share of the energy kept (:func:`staging_energy_retention`); times that do not
+    span the staging have no such transition."""
+    i_stage = next((i for i, m in enumerate(models) if m.stick.staged), None)
     out = []
     for i in range(len(models) - 1):
         a, b = models[i], models[i + 1]
