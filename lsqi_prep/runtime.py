@@ -116,6 +116,35 @@ class TransitionResult(NamedTuple):
     diagnostics: Diagnostics | None
 
 
+def _diagnostics_matrix(A: np.ndarray, S: np.ndarray, omega: np.ndarray):
+    """``(G, starts)``: the matrix whose product with ``v = [x; xd; eta; eta_dot]`` gives, in
+    the segments that begin at ``starts``, ``omega o x``, ``xd``, the two fit residuals
+    ``R [x; -eta]``, ``R [xd; -eta_dot]`` and the two right-hand sides ``R [0; eta]``,
+    ``R [0; eta_dot]``, with ``R`` the triangular factor of ``[A, S]`` (so that
+    ``||A x - S eta|| = ||R [x; -eta]||`` and ``||S eta|| = ||R [0; eta]||`` from rows of
+    ``k_dst + k_src`` instead of ``m``).  The squared norms of the segments are the energies
+    after the switch, ``V1`` and ``T1``, and the squared residual norms and right-hand-side
+    norms: every diagnostic from one matrix-vector product of a state.
+    """
+    kt, k = A.shape[1], S.shape[1]
+    R = np.linalg.qr(np.hstack([A, S]), mode="r")
+    n = R.shape[0]
+    Rx, Re = R[:, :kt], R[:, kt:]
+    G = np.zeros((2 * kt + 4 * n, 2 * kt + 2 * k))
+    G[:kt, :kt] = np.diag(omega)
+    G[kt : 2 * kt, kt : 2 * kt] = np.eye(kt)
+    rows = 2 * kt
+    for fit in range(2):  # residuals: R [x; -eta], then R [xd; -eta_dot]
+        G[rows : rows + n, fit * kt : (fit + 1) * kt] = Rx
+        G[rows : rows + n, 2 * kt + fit * k : 2 * kt + (fit + 1) * k] = -Re
+        rows += n
+    for fit in range(2):  # right-hand sides: R [0; eta], R [0; eta_dot]
+        G[rows : rows + n, 2 * kt + fit * k : 2 * kt + (fit + 1) * k] = Re
+        rows += n
+    starts = np.array([0, kt, 2 * kt, 2 * kt + n, 2 * kt + 2 * n, 2 * kt + 3 * n], dtype=np.intp)
+    return G, starts
+
+
 def _ratio(after: float, before: float) -> float:
     if before == 0.0:
         return 1.0 if after == 0.0 else float("inf")
@@ -163,9 +192,8 @@ class Transition:
         self.P = v["X"] @ (self.W_velocity / v["c"][:, None])
         self._energy_src = np.vstack([source.omega**2, np.ones(source.n_modes)])
         self._omega_dst = target.omega
-        # Fit residuals from the triangular factor of [A, S]: ||A x - S eta|| = ||R [x; -eta]||
-        # and ||S eta|| = ||R [0; eta]||, small products instead of m-row ones per state.
-        self._R = np.linalg.qr(np.hstack([target.shapes, self.S]), mode="r")
+        # The diagnostics from one product G [x; xd; eta; eta_dot] (see _diagnostics_matrix).
+        self._G, self._G_starts = _diagnostics_matrix(target.shapes, self.S, target.omega)
         self._rho = self.energy_retention
         # beta of both problems from one product: rows :k displacement, k: velocity.
         self._W = np.vstack([self.W_displacement, self.W_velocity])
@@ -242,20 +270,12 @@ class Transition:
             xd = np.zeros(self.target.n_modes)
         if not diagnostics:
             return TransitionResult(x, xd, None)
-        # Fit residuals ||A x - b|| / ||b|| of both problems, b = S eta: columns
-        # [x; -eta], [xd; -eta_dot], [0; eta], [0; eta_dot] through R.
-        kt = x.size
-        Z = np.zeros((kt + k, 4))
-        Z[:kt, 0] = x
-        Z[:kt, 1] = xd
-        Z[kt:, :2] = -E
-        Z[kt:, 2:] = E
-        RZ = self._R @ Z
-        nr0, nr1, nb0, nb1 = np.sqrt(np.einsum("ij,ij->j", RZ, RZ)).tolist()
-        nr, nb = (nr0, nr1), (nb0, nb1)
-        wx = self._omega_dst * x
-        V1 = float(wx @ wx)
-        T1 = float(xd @ xd)
+        # Energies after the switch and fit residuals ||A x - b|| / ||b||, b = S eta, of both
+        # problems: squared norms of the segments of one product (_diagnostics_matrix).
+        v = np.concatenate((x, xd, E[:, 0], E[:, 1]))
+        Gv = self._G @ v
+        V1, T1, r0, r1, b0, b1 = np.add.reduceat(Gv * Gv, self._G_starts).tolist()
+        nr, nb = (math.sqrt(r0), math.sqrt(r1)), (math.sqrt(b0), math.sqrt(b1))
         diag = Diagnostics(
             method=self.method,
             potential_before=V0,
