@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import h5py
@@ -199,6 +200,43 @@ def test_a_coordinator_with_the_manifests_points_imports_none_of_the_build(sampl
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "[]"
     assert json.loads((tmp_path / "out" / "index.json").read_text())["summary"]["failed"] == 0
+
+
+def _dies_on_two(n: int) -> int:
+    if n == 2:
+        os._exit(3)  # as a worker killed by the system would end
+    return 10 * n
+
+
+def test_a_worker_that_dies_fails_its_task_only():
+    engine = ProcessEngine(2)
+    try:
+        got = dict(engine.map(_dies_on_two, range(7), lost=lambda task, message: message))
+        assert {t: r for t, r in got.items() if t != 2} == {t: 10 * t for t in range(7) if t != 2}
+        assert "worker process died" in got[2]
+        # The pool that replaced the broken one runs on.
+        assert dict(engine.map(_dies_on_two, [5, 6])) == {5: 50, 6: 60}
+        with pytest.raises(BrokenProcessPool):  # nobody to tell: the engine raises
+            list(engine.map(_dies_on_two, [1, 2, 3]))
+    finally:
+        engine.close()
+
+
+class _LosesTwo(SerialEngine):
+    """Dispersion 2's worker dies; the batch records it and builds the others."""
+
+    def map(self, fn, tasks, lost=None):
+        for task in tasks:
+            yield task, (lost(task, "died") if task.dispersion == 2 else fn(task))
+
+
+def test_a_dispersion_whose_worker_died_is_failed_in_the_index(sample, tmp_path):
+    summary = build_set(
+        load_manifest(sample / "manifest.yaml"), tmp_path, _LosesTwo(), settings=SETTINGS
+    )
+    entries = {e["id"]: e for e in json.loads(summary.index.read_text())["dispersions"]}
+    assert entries[2]["status"] == "failed" and entries[2]["message"] == "died"
+    assert [entries[d]["status"] for d in (0, 1, 3)] == ["ok", "ok", "ok"]
 
 
 def _datasets(path):

@@ -106,7 +106,7 @@ def joint_gridpoints(man: Manifest, engine, settings: Settings):
     tasks = [DispersionTask(man, d, "", None, "", settings) for d in sample]
     prepared, points, failures = {}, {}, {}
     decks: dict = {}
-    for task, res in engine.map(selection_models, tasks):
+    for task, res in engine.map(selection_models, tasks, lost=_lost_message):
         if isinstance(res, str):
             failures[task.dispersion] = f"cannot be read for the gridpoint selection: {res}"
         else:
@@ -233,7 +233,7 @@ def build_set(
     total = len(spec.ids)
     done = len(results)
     try:
-        for task, res in engine.map(build_dispersion, tasks()):
+        for task, res in engine.map(build_dispersion, tasks(), lost=_lost_dispersion):
             results[task.dispersion] = res
             done += 1
             if progress is not None:
@@ -245,6 +245,14 @@ def build_set(
         ordered = [results.get(d, DispersionResult(d, "failed", message=stop)) for d in spec.ids]
         path = _write(folder, man, spec, figures, digest, ordered)
     return SetSummary(path, ordered, time.perf_counter() - t0, engine.name, engine.workers, figures)
+
+
+def _lost_message(task: DispersionTask, message: str) -> str:
+    return message
+
+
+def _lost_dispersion(task: DispersionTask, message: str) -> DispersionResult:
+    return DispersionResult(task.dispersion, "failed", message=message)
 
 
 def _write(folder, man, spec, figures, digest, ordered) -> Path:

@@ -9,6 +9,7 @@ of :mod:`.tasks`: picklable in and out.
 from __future__ import annotations
 
 import concurrent.futures
+import concurrent.futures.process
 import importlib
 import itertools
 import multiprocessing
@@ -20,6 +21,17 @@ from ..errors import LsqiError
 
 #: Imported by every worker before its first task (:mod:`.worker`).
 WORKER = "lsqi_prep.dispersions.worker"
+
+#: ``lost(task, message) -> result``: what an engine yields for a task whose worker process died
+#: under it (killed by the system for memory, or a crash in a native library): the task fails,
+#: the others go on.  Without it, the engine raises.
+Lost = Callable[[object, str], object]
+
+#: The message a lost task gets.
+WORKER_DIED = (
+    "its worker process died while running it (killed, for example by the system when out of "
+    "memory, or by a crash in a native library)"
+)
 
 
 def available_cores() -> int:
@@ -36,7 +48,8 @@ class SerialEngine:
     workers = 1
     name = "serial"
 
-    def map(self, fn: Callable, tasks: Iterable) -> Iterator[tuple]:
+    def map(self, fn: Callable, tasks: Iterable, lost: Lost | None = None) -> Iterator[tuple]:
+        """``(task, fn(task))`` in order (a task that kills this process kills the build)."""
         for task in tasks:
             yield task, fn(task)
 
@@ -65,23 +78,56 @@ class ProcessEngine:
         if method == "forkserver":
             ctx.set_forkserver_preload([WORKER])
             multiprocessing.forkserver.ensure_running()
+        self._ctx = ctx
         self._pool = concurrent.futures.ProcessPoolExecutor(jobs, mp_context=ctx)
 
-    def map(self, fn: Callable, tasks: Iterable) -> Iterator[tuple]:
+    def map(self, fn: Callable, tasks: Iterable, lost: Lost | None = None) -> Iterator[tuple]:
+        """``(task, fn(task))`` as results come in; see :data:`Lost` for a worker that dies."""
         pending: dict = {}
+        suspects: list = []  # in flight when a worker died: each is run again alone
         todo = iter(tasks)
         window = 2 * self.workers
-        for task in todo:
-            pending[self._pool.submit(fn, task)] = task
-            if len(pending) < window:
+        while True:
+            if suspects:
+                task = suspects.pop(0)
+                try:
+                    result = self._pool.submit(fn, task).result()
+                except concurrent.futures.process.BrokenProcessPool:
+                    self._restart()
+                    if lost is None:
+                        raise
+                    result = lost(task, WORKER_DIED)
+                yield task, result
                 continue
+            for task in itertools.islice(todo, window - len(pending)):
+                pending[self._pool.submit(fn, task)] = task
+            if not pending:
+                return
             done, _ = concurrent.futures.wait(
                 pending, return_when=concurrent.futures.FIRST_COMPLETED
             )
+            broken = False
             for fut in done:
-                yield pending.pop(fut), fut.result()
-        for fut in concurrent.futures.as_completed(list(pending)):
-            yield pending.pop(fut), fut.result()
+                task = pending.pop(fut)
+                if isinstance(fut.exception(), concurrent.futures.process.BrokenProcessPool):
+                    suspects.append(task)
+                    broken = True
+                else:
+                    yield task, fut.result()
+            if broken:
+                # Every task still out went down with the pool, whichever one killed it.
+                for fut, task in pending.items():
+                    if fut.done() and fut.exception() is None:
+                        yield task, fut.result()
+                    else:
+                        suspects.append(task)
+                pending.clear()
+                self._restart()
+
+    def _restart(self) -> None:
+        """A new pool in place of one a dead worker broke."""
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=self._ctx)
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -123,7 +169,9 @@ class DaskEngine:
             self._client.submit(_prepare_worker, workers=[w], pure=False) for w in threads
         ]
 
-    def map(self, fn: Callable, tasks: Iterable) -> Iterator[tuple]:
+    def map(self, fn: Callable, tasks: Iterable, lost: Lost | None = None) -> Iterator[tuple]:
+        """``(task, fn(task))`` as results come in; a task whose workers died (Dask tries it
+        on others first, up to its ``allowed-failures``) is :data:`Lost`."""
         pending: dict = {}
         todo = iter(tasks)
 
@@ -138,7 +186,12 @@ class DaskEngine:
         done = self._distributed.as_completed(first, loop=self._client.loop)
         for fut in done:
             task = pending.pop(fut.key)
-            result = fut.result()
+            try:
+                result = fut.result()
+            except self._distributed.KilledWorker:
+                if lost is None:
+                    raise
+                result = lost(task, WORKER_DIED)
             fut.release()
             nxt = next(todo, None)
             if nxt is not None:
