@@ -18,10 +18,12 @@ would also count the peak of the process that started it, which the kernel carri
 the manifest's fixed gridpoints and with a joint selection (``method: auto``), whose sample's
 candidate rows the coordinator holds while it chooses.  The reader time of a model is the time
 the readers take for its f06 (with the build's point filter) and its bulk data, each read
-afresh, measured in this process.  The package's modules are byte-compiled first, as an
-installed package's are (pip compiles them): a checkout run with ``PYTHONDONTWRITEBYTECODE=1``
-would otherwise compile every module it imports at every start, a cost no user's command has
-(``benchmarks/run.py`` does the same for all of ``make bench``).
+afresh, measured in this process in every round beside the commands; the per-model ratio is
+the median of the rounds' ratios (each round's 1-worker command over that round's readers).
+The package's modules are byte-compiled first, as an installed package's are (pip compiles
+them): a checkout run with ``PYTHONDONTWRITEBYTECODE=1`` would otherwise compile every module
+it imports at every start, a cost no user's command has (``benchmarks/run.py`` does the same
+for all of ``make bench``).
 
 Every timed command runs ``REPEAT`` times, the engines taking turns, and the figures are the
 medians.  Beside the engines, the same work split into two independent ``--jobs 1`` commands
@@ -307,7 +309,7 @@ def run() -> dict:
     manifests = generate(ROOT / "build" / "bench-dispersions")
     fixed = manifests["fixed", "all"]
     n = FLIGHT_TIMES * DISPERSIONS
-    read = _reader_times(fixed)
+    reads = []  # per round: the median reader time of a model
     figures = {"models": n, "grids": GRIDS, "modes": MODES}
     size = sum(p.stat().st_size for p in fixed.parent.rglob("*.f06")) / n / 1e6
     figures["f06 MB per model"] = size
@@ -335,7 +337,8 @@ def run() -> dict:
                 fixed, tmp / "dask", "--scheduler", address
             )
         try:
-            for _ in range(REPEAT):  # the engines take turns
+            for _ in range(REPEAT):  # the engines take turns, the readers with them
+                reads.append(statistics.median(_reader_times(fixed)))
                 for name, command in commands.items():
                     samples.setdefault(name, []).append(command())
         finally:
@@ -376,8 +379,12 @@ def run() -> dict:
         )
     per_model = one["seconds"] / n
     figures["per-model cost, 1-worker command (start-up included), ms"] = per_model * 1e3
-    figures["reader time of its files, median ms"] = statistics.median(read) * 1e3
-    figures["per-model cost / reader time (aim <= 1.5)"] = per_model / statistics.median(read)
+    figures["reader time of its files, median ms"] = statistics.median(reads) * 1e3
+    # Each round's command against the same round's readers, so that a change of the machine's
+    # pace between rounds does not enter the ratio.
+    ratios = [r["seconds"] / n / t for r, t in zip(samples["1 worker"], reads, strict=True)]
+    figures["per-model cost / reader time (aim <= 1.5)"] = statistics.median(ratios)
+    figures["  per round"] = ", ".join(f"{x:.2f}" for x in ratios)
     figures["tables bit-identical across engines"] = same
     figures[
         f"coordinator peak RSS MiB, 2 workers, {DISPERSIONS // 2} / {DISPERSIONS} dispersions"
