@@ -17,7 +17,7 @@ from click.testing import CliRunner
 
 from lsqi_prep.cli import main
 from lsqi_prep.dispersions.batch import build_set
-from lsqi_prep.dispersions.engines import SerialEngine
+from lsqi_prep.dispersions.engines import DaskEngine, SerialEngine
 from lsqi_prep.dispersions.tasks import Settings
 from lsqi_prep.manifest import load_manifest
 from lsqi_prep.samples import dispersed
@@ -60,7 +60,9 @@ def cluster(tmp_path_factory):
                     "--scheduler-file",
                     str(sched_file),
                 ],
-                env=env,
+                # A task that kills its worker is given up after one retry (the default, 3,
+                # only makes the test of such a task slower).
+                env={**env, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1"},
                 cwd=d,
                 stdout=subprocess.DEVNULL,
                 stderr=log("scheduler.log"),
@@ -144,3 +146,23 @@ def test_unreachable_scheduler_is_a_clean_error(tmp_path):
         ],
     )
     assert r.exit_code == 2 and "cannot reach a Dask scheduler" in r.output
+
+
+def test_a_task_whose_workers_die_fails_alone(cluster):
+    # Defined outside any importable module, so that it travels to the workers by value.
+    ns = {"__name__": "__main__"}
+    exec(
+        "import os\ndef dies_on_two(n):\n    if n == 2:\n        os._exit(3)\n    return 10 * n\n",
+        ns,
+    )
+    engine = DaskEngine(cluster)
+    try:
+        got = dict(engine.map(ns["dies_on_two"], range(4), lost=lambda task, message: message))
+        # The nannies start the killed workers again: the cluster serves on.
+        assert dict(engine.map(ns["dies_on_two"], [3])) == {3: 30}
+    finally:
+        engine.close()
+        with distributed.Client(cluster, timeout=START_TIMEOUT) as client:
+            client.wait_for_workers(2, timeout=START_TIMEOUT)  # both back before teardown
+    assert {t: r for t, r in got.items() if t != 2} == {0: 0, 1: 10, 3: 30}
+    assert "worker process died" in got[2]

@@ -171,8 +171,11 @@ class DaskEngine:
 
     def map(self, fn: Callable, tasks: Iterable, lost: Lost | None = None) -> Iterator[tuple]:
         """``(task, fn(task))`` as results come in; a task whose workers died (Dask tries it
-        on others first, up to its ``allowed-failures``) is :data:`Lost`."""
+        on others first, up to its ``allowed-failures``) is run again alone, and is
+        :data:`Lost` when it kills its workers again: Dask also fails a task that only shared
+        a dying worker with the one that killed it."""
         pending: dict = {}
+        suspects: list = []
         todo = iter(tasks)
 
         def submit(task):
@@ -186,16 +189,27 @@ class DaskEngine:
         done = self._distributed.as_completed(first, loop=self._client.loop)
         for fut in done:
             task = pending.pop(fut.key)
+            nxt = next(todo, None)
             try:
                 result = fut.result()
             except self._distributed.KilledWorker:
                 if lost is None:
                     raise
+                suspects.append(task)
+                continue
+            finally:
+                fut.release()
+                if nxt is not None:
+                    done.add(submit(nxt))
+            yield task, result
+        for task in suspects:
+            fut = self._client.submit(fn, task, pure=False)
+            try:
+                result = fut.result()
+            except self._distributed.KilledWorker:
                 result = lost(task, WORKER_DIED)
-            fut.release()
-            nxt = next(todo, None)
-            if nxt is not None:
-                done.add(submit(nxt))
+            finally:
+                fut.release()
             yield task, result
 
     def close(self) -> None:
