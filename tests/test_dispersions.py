@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -220,6 +221,28 @@ def test_a_worker_that_dies_fails_its_task_only():
             list(engine.map(_dies_on_two, [1, 2, 3]))
     finally:
         engine.close()
+
+
+def _dies_on_two_late(n: int) -> int:
+    if n == 2:
+        time.sleep(0.3)
+        os._exit(3)
+    return 10 * n
+
+
+def test_a_worker_that_dies_while_results_are_taken_fails_its_task_only():
+    # The pool breaks while the caller holds the first result: the next submit finds it broken.
+    engine = ProcessEngine(2)
+    got = {}
+    try:
+        for task, result in engine.map(_dies_on_two_late, range(8), lost=lambda t, m: m):
+            if not got:
+                time.sleep(1.5)
+            got[task] = result
+    finally:
+        engine.close()
+    assert {t: r for t, r in got.items() if t != 2} == {t: 10 * t for t in range(8) if t != 2}
+    assert "worker process died" in got[2]
 
 
 class _LosesTwo(SerialEngine):

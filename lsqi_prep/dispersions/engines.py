@@ -99,21 +99,28 @@ class ProcessEngine:
                     result = lost(task, WORKER_DIED)
                 yield task, result
                 continue
-            for task in itertools.islice(todo, window - len(pending)):
-                pending[self._pool.submit(fn, task)] = task
-            if not pending:
-                return
-            done, _ = concurrent.futures.wait(
-                pending, return_when=concurrent.futures.FIRST_COMPLETED
-            )
             broken = False
-            for fut in done:
-                task = pending.pop(fut)
-                if isinstance(fut.exception(), concurrent.futures.process.BrokenProcessPool):
+            for task in itertools.islice(todo, window - len(pending)):
+                try:
+                    pending[self._pool.submit(fn, task)] = task
+                except concurrent.futures.process.BrokenProcessPool:
+                    # A worker died while the last results were taken: this one never ran.
                     suspects.append(task)
                     broken = True
-                else:
-                    yield task, fut.result()
+                    break
+            if not pending and not broken:
+                return
+            if not broken:
+                done, _ = concurrent.futures.wait(
+                    pending, return_when=concurrent.futures.FIRST_COMPLETED
+                )
+                for fut in done:
+                    task = pending.pop(fut)
+                    if isinstance(fut.exception(), concurrent.futures.process.BrokenProcessPool):
+                        suspects.append(task)
+                        broken = True
+                    else:
+                        yield task, fut.result()
             if broken:
                 # Every task still out went down with the pool, whichever one killed it.
                 for fut, task in pending.items():
