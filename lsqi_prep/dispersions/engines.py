@@ -15,6 +15,7 @@ import itertools
 import multiprocessing
 import multiprocessing.forkserver
 import os
+import socket
 from collections.abc import Callable, Iterable, Iterator
 
 from ..errors import LsqiError
@@ -161,6 +162,7 @@ class DaskEngine:
                 "--scheduler needs Dask: pip install 'lsqi-prep[dask]' (or distributed)"
             ) from None
         self._distributed = distributed
+        _refused_at_once(address)
         try:
             self._client = distributed.Client(address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError) as e:
@@ -223,6 +225,30 @@ class DaskEngine:
         for fut in self._warm:
             fut.release()
         self._client.close()
+
+
+def _refused_at_once(address: str) -> None:
+    """Raise at once when nothing listens at a ``tcp://host:port`` address (Dask's client
+    would retry until its timeout, half a minute for a mistyped port).
+
+    Raises
+    ------
+    LsqiError
+        The connection is refused, or the host name does not resolve.
+    """
+    if not address.startswith("tcp://"):
+        return  # other transports: Dask's own connect decides
+    host, sep, port = address[len("tcp://") :].rstrip("/").rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=5.0).close()
+    except (ConnectionRefusedError, socket.gaierror) as e:
+        raise LsqiError(
+            f"--scheduler: cannot reach a Dask scheduler at {address!r}: {e.strerror or e}"
+        ) from None
+    except OSError:
+        return  # a timeout or an unreachable route: Dask's connect retries and reports
 
 
 def _prepare_worker() -> None:
