@@ -191,7 +191,6 @@ class Transition:
         # pinv(A) = X C^-1 U^T for any GSVD of a full-column-rank A (A = U C X^-1).
         self.P = v["X"] @ (self.W_velocity / v["c"][:, None])
         self._energy_src = np.vstack([source.omega**2, np.ones(source.n_modes)])
-        self._omega_dst = target.omega
         # The diagnostics from one product G [x; xd; eta; eta_dot] (see _diagnostics_matrix).
         self._G, self._G_starts = _diagnostics_matrix(target.shapes, self.S, target.omega)
         self._rho = self.energy_retention
