@@ -24,8 +24,18 @@ REAL_NASTRAN = _real_nastran()
 
 
 def pytest_report_header(config):
-    found = "" if REAL_NASTRAN.is_dir() else "  (MISSING: set LSQI_REAL_NASTRAN)"
-    return f"real Nastran files: {REAL_NASTRAN}{found}"
+    return f"real Nastran files: {REAL_NASTRAN}"
+
+
+def pytest_configure(config):
+    # Without them a third of the suite's cases would be collected empty or fail one by one
+    # on a missing file: say once what is missing instead of passing without them.
+    if not (REAL_NASTRAN / "expected").is_dir():
+        raise pytest.UsageError(
+            f"the real Nastran files are not at {REAL_NASTRAN} (expected a folder with "
+            "'expected/' in it): clone the repository beside shared/, or set "
+            "LSQI_REAL_NASTRAN to the shared real_nastran folder"
+        )
 
 
 @pytest.fixture
