@@ -1,24 +1,30 @@
 """Least squares with a quadratic inequality constraint, from GSVD factors (MATH.md sections 3-4).
 
 Solves ``min ||A x - b||  subject to  ||diag(w) x|| <= alpha`` given the factors of
-:func:`lsqi_prep.gsvd.gsvd_factors`.  With ``beta = U^T b`` and ``gamma = c / s``,
+:func:`lsqi_prep.gsvd.gsvd_factors`.  With ``beta = U^T b``, the constrained columns E (``s_i >
+0``), ``gamma_i = c_i / s_i`` and ``p_i = gamma_i beta_i`` on E,
 
-    x(mu) = X y(mu),   y_i = c_i beta_i / (c_i^2 + mu s_i^2),
-    phi(mu) = sum_{s_i > 0} (s_i y_i)^2 = ||diag(w) x(mu)||^2,
+    x(mu) = X y(mu),   y_i = beta_i / (c_i + mu s_i^2 / c_i)   (= c_i beta_i / (c_i^2 + mu s_i^2)),
+    phi(mu) = sum_E (p_i / (gamma_i^2 + mu))^2 = sum_E (s_i y_i)^2 = ||diag(w) x(mu)||^2,
 
 and the multiplier ``mu`` satisfies ``(A^T A + mu B^T B) x = A^T b``.
 
 Two layers, as in scipy's ``optimize._lsq``: :func:`lsqi_solve` checks its arguments and returns a
 frozen :class:`LsqiResult`; :class:`SecularProblem` (and :func:`secular_solve`) is the lean kernel
 a runtime calls per transition: it trusts its inputs and works on plain Python floats, which for
-``k`` up to a few dozen is faster than numpy's per-call overhead.
+``k`` up to a few dozen is faster than numpy's per-call overhead.  A runtime that has many right-
+hand sides of one form (``beta = W eta``) takes the sums at ``mu = 0`` from a matrix product of
+the state (:meth:`SecularProblem.start_rows`) and starts the kernel there
+(:meth:`SecularProblem.solve_from`); the iteration is the same.
 
 The root-find is Newton on ``psi(mu) = 1/sqrt(phi(mu)) - 1/alpha``, concave and increasing, so
-Newton from the left never overshoots; a bracket ``[lo, hi]`` starts at ``[0, ||gamma o beta||
-/ alpha]`` and is narrowed by every evaluation, and a step that leaves it is replaced by
+Newton from the left never overshoots; a bracket ``[lo, hi]`` starts at ``[0, ||p|| / alpha]``
+and is narrowed by every evaluation, and a step that leaves it is replaced by
 ``max(sqrt(lo hi), lo + 0.01 (hi - lo))``.  Iteration stops when
 ``|sqrt(phi) - alpha| <= 1e-12 alpha``, or when the step or the bracket falls below a few ulps of
 ``mu``.  All tests are relative, because ``mu`` ranges over 1e-19 .. 1e9 with the units.
+An evaluation of ``phi`` and ``-phi'/2`` costs five floating-point operations per constrained
+column: ``D = gamma^2 + mu``, ``q = p / D``, ``q^2``, and the two sums ``q^2``, ``q^2 / D``.
 """
 
 from __future__ import annotations
@@ -59,33 +65,69 @@ class SecularProblem:
     c, s : (k,) float64
         GSVD cosines and sines (``c > 0``; ``s == 0`` marks a rigid column).  Not checked.
 
+    Attributes
+    ----------
+    k : int
+    elastic : (n_elastic,) int
+        The constrained columns E (``s > 0``), ascending.
+    gamma : (n_elastic,) float64
+        ``c / s`` on E.
+
     Notes
     -----
     Build once per target mode set (offline or at table load), then call :meth:`solve` per
     transition.  The object is not modified by :meth:`solve` and can be shared.
     """
 
-    __slots__ = ("k", "n_elastic", "_terms", "_c", "_c2", "_s2", "_rigid_y")
+    __slots__ = ("k", "n_elastic", "elastic", "gamma", "_gi", "_r", "_c", "_t", "_rigid_y")
 
     def __init__(self, c, s):
         c = np.array(c, dtype=np.float64)
         s = np.array(s, dtype=np.float64)
         self.k = int(c.size)
-        cl, sl = c.tolist(), s.tolist()
-        # Per elastic column: (c^2, s^2, s c, gamma = c / s, index).
-        self._terms = tuple(
-            (ci * ci, si * si, si * ci, ci / si, i)
-            for i, (ci, si) in enumerate(zip(cl, sl, strict=True))
-            if si > 0.0
-        )
-        self.n_elastic = len(self._terms)
+        self.elastic = np.flatnonzero(s > 0.0)
+        self.n_elastic = int(self.elastic.size)
+        self.gamma = c[self.elastic] / s[self.elastic]
+        self._gi = tuple(zip(self.gamma.tolist(), self.elastic.tolist(), strict=True))
+        #: gamma^2 on E: the poles of phi are at mu = -gamma^2.
+        self._r = (self.gamma * self.gamma).tolist()
         self._c = c
-        self._c2 = c * c
-        self._s2 = s * s
+        # y = beta / (c + mu t), t = s^2 / c (0 on rigid columns).
+        self._t = np.where(s > 0.0, s * s / c, 0.0)
         # Rigid-only fit: y = beta / c on rigid columns, 0 on elastic ones.
         self._rigid_y = np.where(s > 0.0, 0.0, 1.0 / c)
 
-    def solve(self, beta: np.ndarray, alpha: float) -> tuple[np.ndarray, float, int, int]:
+    def start_rows(self, W: np.ndarray) -> np.ndarray:
+        """``(3 n_elastic, n)``: for ``beta = W v``, the rows whose product with ``v`` gives,
+        in three blocks, ``beta_E / gamma``, ``beta_E / gamma^2`` and ``p = gamma o beta_E``;
+        the squared norms of the blocks are ``phi(0)``, ``-phi'(0) / 2`` and ``||p||^2``, the
+        arguments of :meth:`solve_from` with the third block itself."""
+        We = W[self.elastic]
+        g = self.gamma[:, None]
+        return np.vstack([We / g, We / (g * g), We * g])
+
+    def start(self, beta: np.ndarray) -> tuple[list, float, float, float]:
+        """``(p, phi(0), -phi'(0) / 2, ||p||^2)`` for one ``beta``, with ``p`` a list."""
+        b = beta.tolist()
+        p = []
+        phi = 0.0
+        d = 0.0
+        pp = 0.0
+        for g, i in self._gi:
+            bi = b[i]
+            q = bi / g
+            qq = q * q
+            phi += qq
+            q = q / g
+            d += q * q
+            pi = g * bi
+            p.append(pi)
+            pp += pi * pi
+        return p, phi, d, pp
+
+    def solve(
+        self, beta: np.ndarray, alpha: float, out: np.ndarray | None = None
+    ) -> tuple[np.ndarray, float, int, int]:
         """Solve the secular equation for one right-hand side.
 
         Parameters
@@ -94,11 +136,13 @@ class SecularProblem:
             ``U^T b`` (or ``W eta`` with the precomputed ``W = U^T S_src``).
         alpha : float
             Constraint radius, in the units of ``||diag(w) x||``.
+        out : (k,) float64, optional
+            Where to write ``y`` (a new array if None).
 
         Returns
         -------
         y : (k,) float64
-            Generalized coordinates; ``x = X y``.
+            Generalized coordinates; ``x = X y`` (``out`` when given).
         mu : float
             Multiplier: 0 when inactive; ``inf`` in the rigid-only case when elastic columns
             exist (the constraint ``B x = 0`` holds exactly).
@@ -114,35 +158,51 @@ class SecularProblem:
             tests; it would mean non-finite or corrupt inputs).
         """
         if not alpha > 0.0:
-            return self._rigid_y * beta, (math.inf if self.n_elastic else 0.0), 0, 0
-        b = beta.tolist()
-        terms = []
-        # phi(0), dphi = -phi'(0) / 2, and ||gamma o beta||^2 for the bracket.
-        phi = 0.0
-        dphi = 0.0
-        gb = 0.0
-        for c2, s2, sc, gam, i in self._terms:
-            bi = b[i]
-            p = sc * bi
-            terms.append((c2, s2, p))
-            q = p / c2
-            qq = q * q
-            phi += qq
-            dphi += qq * s2 / c2
-            g = gam * bi
-            gb += g * g
+            return self._rigid(beta, out)
+        return self.solve_from(beta, alpha, *self.start(beta), out=out)
+
+    def _rigid(self, beta, out):
+        y = np.multiply(self._rigid_y, beta, out=out)
+        return y, (math.inf if self.n_elastic else 0.0), 0, 0
+
+    def solve_from(
+        self,
+        beta: np.ndarray,
+        alpha: float,
+        p: list,
+        phi: float,
+        d: float,
+        pp: float,
+        out: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, float, int, int]:
+        """:meth:`solve` started from the sums at ``mu = 0``: the same cases and iteration.
+
+        Parameters
+        ----------
+        beta, alpha, out
+            As for :meth:`solve`.
+        p : list of float
+            ``gamma o beta`` on the constrained columns, in their order.
+        phi, d, pp : float
+            ``phi(0)``, ``-phi'(0) / 2`` and ``||p||^2``: what :meth:`start` returns after
+            ``p``, or the squared norms of the three blocks of :meth:`start_rows` times the
+            state (the third block is ``p``).
+        """
+        if not alpha > 0.0:
+            return self._rigid(beta, out)
         a2 = alpha * alpha
         if phi <= a2:
-            return beta / self._c, 0.0, 0, 1
+            return np.divide(beta, self._c, out=out), 0.0, 0, 1
 
-        # phi(mu) <= ||gamma o beta||^2 / mu^2, so the root lies below this.
-        hi = math.sqrt(gb) / alpha
+        # phi(mu) <= ||p||^2 / mu^2, so the root lies below this.
+        hi = math.sqrt(pp) / alpha
         lo = 0.0
         mu = 0.0
         it = 0
+        poles = self._r  # gamma^2: D = gamma^2 + mu
         while True:
             # Newton on psi: mu += phi (sqrt(phi)/alpha - 1) / (-phi'/2).
-            new = mu + phi * (math.sqrt(phi) / alpha - 1.0) / dphi
+            new = mu + phi * (math.sqrt(phi) / alpha - 1.0) / d
             if not lo < new < hi:
                 new = max(math.sqrt(lo * hi), lo + 0.01 * (hi - lo))
             if abs(new - mu) <= _ULPS * _EPS * new:
@@ -150,13 +210,13 @@ class SecularProblem:
                 break
             mu = new
             phi = 0.0
-            dphi = 0.0
-            for c2, s2, p in terms:
-                d = c2 + mu * s2
-                q = p / d
+            d = 0.0
+            for r, pi in zip(poles, p, strict=True):
+                e = r + mu
+                q = pi / e
                 qq = q * q
                 phi += qq
-                dphi += qq * s2 / d
+                d += qq / e
             it += 1
             if abs(math.sqrt(phi) - alpha) <= RTOL * alpha:
                 break
@@ -171,7 +231,7 @@ class SecularProblem:
                     f"secular equation: no convergence in {it} iterations "
                     f"(mu in [{lo:.17g}, {hi:.17g}], alpha={alpha!r})"
                 )
-        return self._c * beta / (self._c2 + mu * self._s2), mu, it, 2
+        return np.divide(beta, self._c + mu * self._t, out=out), mu, it, 2
 
 
 def secular_solve(c, s, beta, alpha) -> tuple[np.ndarray, float, int, int]:

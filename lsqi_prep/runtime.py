@@ -2,8 +2,8 @@
 
 This is the reference implementation of what ``schemas/runtime-guide.md`` tells a C, Fortran or
 MATLAB simulator to do with the stored datasets.  Everything a transition needs is formed once
-in :meth:`Table.transition`; :meth:`Transition.apply` then costs two small matrix-vector
-products per problem and the scalar root-find.
+in :meth:`Table.transition`; :meth:`Transition.apply` then costs two matrix-vector products
+(one of the state, one of the fits' coordinates and the state) and the scalar root-finds.
 
 Example
 -------
@@ -116,33 +116,68 @@ class TransitionResult(NamedTuple):
     diagnostics: Diagnostics | None
 
 
-def _diagnostics_matrix(A: np.ndarray, S: np.ndarray, omega: np.ndarray):
-    """``(G, starts)``: the matrix whose product with ``v = [x; xd; eta; eta_dot]`` gives, in
-    the segments that begin at ``starts``, ``omega o x``, ``xd``, the two fit residuals
-    ``R [x; -eta]``, ``R [xd; -eta_dot]`` and the two right-hand sides ``R [0; eta]``,
-    ``R [0; eta_dot]``, with ``R`` the triangular factor of ``[A, S]`` (so that
-    ``||A x - S eta|| = ||R [x; -eta]||`` and ``||S eta|| = ||R [0; eta]||`` from rows of
-    ``k_dst + k_src`` instead of ``m``).  The squared norms of the segments are the energies
-    after the switch, ``V1`` and ``T1``, and the squared residual norms and right-hand-side
-    norms: every diagnostic from one matrix-vector product of a state.
-    """
-    kt, k = A.shape[1], S.shape[1]
+def _stacked(blocks, k: int) -> tuple[np.ndarray, list[int]]:
+    """``(H, offsets)``: the blocks ``(rows, half)`` stacked into one matrix acting on
+    ``u = [eta; eta_dot]`` (``2 k`` columns), each in the columns of its half (0 for ``eta``,
+    1 for ``eta_dot``), and the row where each block starts (then the total)."""
+    H = np.zeros((sum(m.shape[0] for m, _ in blocks), 2 * k))
+    offsets = [0]
+    for m, half in blocks:
+        o = offsets[-1]
+        H[o : o + m.shape[0], half * k : (half + 1) * k] = m
+        offsets.append(o + m.shape[0])
+    return H, offsets
+
+
+def _segment_sums(lengths) -> np.ndarray:
+    """The 0/1 matrix whose product with a vector's squares gives the squared norms of its
+    consecutive segments of these lengths (an empty segment gives 0)."""
+    M = np.zeros((sum(lengths), len(lengths)))
+    o = 0
+    for j, n in enumerate(lengths):
+        M[o : o + n, j] = 1.0
+        o += n
+    return M
+
+
+def _fit_factor(A: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(R_A, W_A, R_N)``, the blocks of the triangular factor of ``[A, S]``,
+
+        R = [[R_A, W_A],
+             [0,   R_N]]        (R_A: k_dst x k_dst, W_A: k_dst x k_src, R_N: . x k_src)
+
+    so that for any ``x`` and state ``eta`` the fit residual and right-hand side are
+
+        ||A x - S eta||^2 = ||R_A x - W_A eta||^2 + ||R_N eta||^2
+        ||S eta||^2       = ||W_A eta||^2 + ||R_N eta||^2
+
+    from rows of ``k_dst + k_src`` instead of ``m``, the terms in ``eta`` alone computable
+    before the fit."""
+    kt = A.shape[1]
     R = np.linalg.qr(np.hstack([A, S]), mode="r")
-    n = R.shape[0]
-    Rx, Re = R[:, :kt], R[:, kt:]
-    G = np.zeros((2 * kt + 4 * n, 2 * kt + 2 * k))
-    G[:kt, :kt] = np.diag(omega)
-    G[kt : 2 * kt, kt : 2 * kt] = np.eye(kt)
-    rows = 2 * kt
-    for fit in range(2):  # residuals: R [x; -eta], then R [xd; -eta_dot]
-        G[rows : rows + n, fit * kt : (fit + 1) * kt] = Rx
-        G[rows : rows + n, 2 * kt + fit * k : 2 * kt + (fit + 1) * k] = -Re
-        rows += n
-    for fit in range(2):  # right-hand sides: R [0; eta], R [0; eta_dot]
-        G[rows : rows + n, 2 * kt + fit * k : 2 * kt + (fit + 1) * k] = Re
-        rows += n
-    starts = np.array([0, kt, 2 * kt, 2 * kt + n, 2 * kt + 2 * n, 2 * kt + 3 * n], dtype=np.intp)
-    return G, starts
+    return R[:kt, :kt], R[:kt, kt:], R[kt:, kt:]
+
+
+def _diagnostics_matrix(R_A, W_A, omega, Xd, Xv) -> np.ndarray:
+    """The matrix whose product with ``v = [y; yd; eta; eta_dot]``, where the new state is
+    ``x = Xd y``, ``xd = Xv yd``, gives in consecutive segments ``x``, ``xd``, ``omega o x``
+    and the fit residuals' parts that depend on the fit, ``R_A x - W_A eta`` and
+    ``R_A xd - W_A eta_dot`` (:func:`_fit_factor`).  Past the state, the squared norms of the
+    segments are ``T1``, ``V1`` and those parts of the squared residuals: the state and its
+    diagnostics from one matrix-vector product.  ``Xd = Xv = I`` when ``v`` holds the state.
+    """
+    kt, k = W_A.shape
+    G = np.zeros((5 * kt, 2 * kt + 2 * k))
+    fits = (slice(0, kt), slice(kt, 2 * kt))
+    states = (slice(2 * kt, 2 * kt + k), slice(2 * kt + k, 2 * kt + 2 * k))
+    G[:kt, fits[0]] = Xd
+    G[kt : 2 * kt, fits[1]] = Xv
+    G[2 * kt : 3 * kt, fits[0]] = omega[:, None] * Xd
+    for i, X in enumerate((Xd, Xv)):
+        rows = slice((3 + i) * kt, (4 + i) * kt)
+        G[rows, fits[i]] = R_A @ X
+        G[rows, states[i]] = -W_A
+    return G
 
 
 def _ratio(after: float, before: float) -> float:
@@ -164,6 +199,18 @@ class Transition:
         Source shapes at the target's DOFs (from its fit and transfer rows).
     W_displacement, W_velocity : (k_target, k_source) float64
         ``U^T S`` for the target's displacement and velocity factors (``beta = W eta``).
+    P : (k_target, k_source) float64
+        The unconstrained least-squares fit (method ``pinv``) from the velocity factors.
+
+    Notes
+    -----
+    :meth:`apply` is two matrix-vector products and the root-finds.  The first product, of
+    ``u = [eta; eta_dot]``, gives (in this order) ``omega_src o eta`` and ``eta_dot``, whose
+    squared norms are ``V0`` and ``T0``; for ``lsqi`` the blocks of
+    :meth:`~lsqi_prep.lsqi.SecularProblem.start_rows` of both fits, whose squared norms start
+    the root-finds; then ``beta`` of both fits (``lsqi``) or the new state (``pinv``).  The
+    second, of ``[y; yd; u]``, gives the new state and its diagnostics
+    (:func:`_diagnostics_matrix`).
     """
 
     def __init__(self, source: Model, target: Model, method: str, energy_retention):
@@ -185,25 +232,70 @@ class Transition:
         d, v = target.displacement, target.velocity
         self.W_displacement = d["U"].T @ self.S
         self.W_velocity = v["U"].T @ self.S
-        self._Xd, self._Xv = d["X"], v["X"]
-        self._disp = SecularProblem(d["c"], d["s"])
-        self._vel = SecularProblem(v["c"], v["s"])
         # pinv(A) = X C^-1 U^T for any GSVD of a full-column-rank A (A = U C X^-1).
         self.P = v["X"] @ (self.W_velocity / v["c"][:, None])
-        self._energy_src = np.vstack([source.omega**2, np.ones(source.n_modes)])
-        # The diagnostics from one product G [x; xd; eta; eta_dot] (see _diagnostics_matrix).
-        self._G, self._G_starts = _diagnostics_matrix(target.shapes, self.S, target.omega)
+        self._disp = SecularProblem(d["c"], d["s"])
+        self._vel = SecularProblem(v["c"], v["s"])
         self._rho = self.energy_retention
-        # beta of both problems from one product: rows :k displacement, k: velocity.
-        self._W = np.vstack([self.W_displacement, self.W_velocity])
+        self._lsqi = method == "lsqi"
+        k, kt = source.n_modes, target.n_modes
+        self._k, self._kt = k, kt
+        R_A, W_A, R_N = _fit_factor(target.shapes, self.S)
+        # The blocks of the first product, by name.  Those before `linear` are wanted as
+        # squared norms: V0, T0, the parts of the fit residuals (n) and right-hand sides (b) in
+        # the state alone (_fit_factor), and for lsqi the three sums that start each
+        # root-find (start_rows; the third block, p, is wanted itself too).
+        blocks = [
+            ("V0", np.diag(source.omega), 0),
+            ("T0", np.eye(k), 1),
+            ("n0", R_N, 0),
+            ("n1", R_N, 1),
+            ("b0", W_A, 0),
+            ("b1", W_A, 1),
+        ]
+        if method == "lsqi":
+            for fit, problem, W, half in (
+                ("d", self._disp, self.W_displacement, 0),
+                ("v", self._vel, self.W_velocity, 1),
+            ):
+                n = problem.n_elastic
+                start = problem.start_rows(W)
+                blocks += [
+                    (f"{name}_{fit}", start[i * n : (i + 1) * n], half)
+                    for i, name in enumerate(("phi", "d", "p"))
+                ]
+        squared = len(blocks)
+        if method == "lsqi":
+            blocks += [("beta_d", self.W_displacement, 0), ("beta_v", self.W_velocity, 1)]
+        elif method == "pinv":
+            blocks += [("x", self.P, 0), ("xd", self.P, 1)]
+        self._H, o = _stacked([(m, half) for _, m, half in blocks], k)
+        at = {name: i for i, (name, _, _) in enumerate(blocks)}
+        rows = {name: slice(o[i], o[i + 1]) for name, i in at.items()}
+        self._squared = o[squared]
+        self._sums = _segment_sums(np.diff(o[: squared + 1]))
+        if method == "lsqi":
+            # Where each fit's (phi(0), d(0), pp) begin in the sums, p and beta in the product.
+            self._starts = (at["phi_d"], at["phi_v"])
+            self._p = (rows["p_d"], rows["p_v"])
+            self._beta = (rows["beta_d"], rows["beta_v"])
+            Xd, Xv = d["X"], v["X"]
+        else:
+            if method == "pinv":
+                self._pinv = (rows["x"], rows["xd"])
+            Xd = Xv = np.eye(kt)
+        self._G = _diagnostics_matrix(R_A, W_A, target.omega, Xd, Xv)
+        self._G_state = self._G[: 2 * kt]
+        self._G_sums = _segment_sums([kt, kt, kt, kt])
 
-    def _refuse(self, E: np.ndarray) -> None:
+    def _refuse(self, u: np.ndarray) -> None:
         """Name the entry of a state that is not a finite number (or its overflow)."""
-        bad = np.argwhere(~np.isfinite(E))
+        bad = np.flatnonzero(~np.isfinite(u))
         if bad.size:
-            i, j = (int(v) for v in bad[0])
-            key = ("eta", "eta_dot")[j]
-            raise SelectionError(f"state: {key}[{i}] is {E[i, j]}; expected finite numbers")
+            key, i = divmod(int(bad[0]), self._k)
+            raise SelectionError(
+                f"state: {('eta', 'eta_dot')[key]}[{i}] is {u[bad[0]]}; expected finite numbers"
+            )
         raise SelectionError(
             "state: the energy of the state overflows (values near 1e154 or beyond); "
             "expected a physical state"
@@ -219,7 +311,7 @@ class Transition:
         diagnostics : bool
             Compute the :class:`Diagnostics` (energies after the switch, fit residuals).  A
             simulator loop that needs the new state only passes False and gets
-            ``diagnostics`` None, in about half the time; the state is the same.
+            ``diagnostics`` None, a little sooner; the state is the same.
 
         Returns
         -------
@@ -230,67 +322,84 @@ class Transition:
         SelectionError
             A state of the wrong length or with non-finite values (naming the entry).
         """
-        # Both problems side by side as the columns of (k, 2) arrays: each product below is
-        # one numpy call for the displacement and the velocity fit together.
-        k = self.S.shape[1]
+        k, kt = self._k, self._kt
+        # v = [y; yd; eta; eta_dot], the second product's operand; u = [eta; eta_dot] the
+        # first's (see the class notes).
+        v = np.empty(2 * (kt + k))
+        u = v[2 * kt :]
         try:
-            E = np.empty((k, 2))
             if len(eta) != k or len(eta_dot) != k:
                 raise ValueError
-            E[:, 0] = eta
-            E[:, 1] = eta_dot
+            u[:k] = eta
+            u[k:] = eta_dot
         except (TypeError, ValueError):
             raise SelectionError(
                 f"state: expected eta and eta_dot of length {k} (modes of {self.source.name!r}), "
                 f"found shapes {np.shape(eta)} and {np.shape(eta_dot)}"
             ) from None
-        # Both energies from one product: [omega_src^2; 1] @ [eta^2, eta_dot^2].
-        (V0, _), (_, T0) = (self._energy_src @ (E * E)).tolist()
+        # A state with a NaN, an infinity or entries near 1e154 (its square overflows) is
+        # refused before the products, where an infinity times a zero would be NaN.
+        if not math.isfinite(np.dot(u, u)):
+            self._refuse(u)
+        z = np.dot(self._H, u)
+        sums = np.dot(np.square(z[: self._squared]), self._sums).tolist()
+        V0, T0 = sums[0], sums[1]
         if not (math.isfinite(V0) and math.isfinite(T0)):
-            self._refuse(E)
+            self._refuse(u)
         mu_d = mu_v = 0.0
         it_d = it_v = 0
         case_d = case_v = self.method
-        if self.method == "lsqi":
-            B = self._W @ E
-            kt = self._disp.k
-            y, mu_d, it_d, cd = self._disp.solve(B[:kt, 0], math.sqrt(self._rho[0] * V0))
-            yd, mu_v, it_v, cv = self._vel.solve(B[kt:, 1], math.sqrt(self._rho[1] * T0))
-            x = self._Xd @ y
-            xd = self._Xv @ yd
+        if self._lsqi:
+            (bd, bv), (pd, pv), (sd, sv) = self._beta, self._p, self._starts
+            _, mu_d, it_d, cd = self._disp.solve_from(
+                z[bd], math.sqrt(self._rho[0] * V0), z[pd].tolist(), *sums[sd : sd + 3], out=v[:kt]
+            )
+            _, mu_v, it_v, cv = self._vel.solve_from(
+                z[bv],
+                math.sqrt(self._rho[1] * T0),
+                z[pv].tolist(),
+                *sums[sv : sv + 3],
+                out=v[kt : 2 * kt],
+            )
             case_d, case_v = CASES[cd], CASES[cv]
-        elif self.method == "pinv":
-            Xp = self.P @ E
-            x, xd = Xp[:, 0], Xp[:, 1]
-        elif self.method == "direct":
-            x, xd = E[:, 0].copy(), E[:, 1].copy()
+            Gv = np.dot(self._G if diagnostics else self._G_state, v)
+            x, xd = Gv[:kt], Gv[kt : 2 * kt]
+            if not diagnostics:
+                return TransitionResult(x, xd, None)
         else:
-            x = np.zeros(self.target.n_modes)
-            xd = np.zeros(self.target.n_modes)
-        if not diagnostics:
-            return TransitionResult(x, xd, None)
+            if self.method == "pinv":
+                x, xd = z[self._pinv[0]], z[self._pinv[1]]
+            elif self.method == "direct":
+                x, xd = u[:k].copy(), u[k:].copy()
+            else:
+                x, xd = np.zeros(kt), np.zeros(kt)
+            if not diagnostics:
+                return TransitionResult(x, xd, None)
+            v[:kt] = x
+            v[kt : 2 * kt] = xd
+            Gv = np.dot(self._G, v)
         # Energies after the switch and fit residuals ||A x - b|| / ||b||, b = S eta, of both
-        # problems: squared norms of the segments of one product (_diagnostics_matrix).
-        v = np.concatenate((x, xd, E[:, 0], E[:, 1]))
-        Gv = self._G @ v
-        V1, T1, r0, r1, b0, b1 = np.add.reduceat(Gv * Gv, self._G_starts).tolist()
-        nr, nb = (math.sqrt(r0), math.sqrt(r1)), (math.sqrt(b0), math.sqrt(b1))
-        diag = Diagnostics(
-            method=self.method,
-            potential_before=V0,
-            potential_after=V1,
-            kinetic_before=T0,
-            kinetic_after=T1,
-            potential_ratio=_ratio(V1, V0),
-            kinetic_ratio=_ratio(T1, T0),
-            displacement_residual=nr[0] / nb[0] if nb[0] > 0 else nr[0],
-            velocity_residual=nr[1] / nb[1] if nb[1] > 0 else nr[1],
-            displacement_multiplier=float(mu_d),
-            velocity_multiplier=float(mu_v),
-            displacement_iterations=int(it_d),
-            velocity_iterations=int(it_v),
-            displacement_case=case_d,
-            velocity_case=case_v,
+        # problems: squared norms of segments of the two products (_fit_factor).
+        T1, V1, r0, r1 = np.dot(np.square(Gv[kt:]), self._G_sums).tolist()
+        n0, n1, b0, b1 = sums[2:6]
+        r0, r1 = math.sqrt(r0 + n0), math.sqrt(r1 + n1)
+        b0, b1 = math.sqrt(b0 + n0), math.sqrt(b1 + n1)
+        diag = Diagnostics(  # positional, in the order of the fields
+            self.method,
+            V0,
+            V1,
+            T0,
+            T1,
+            _ratio(V1, V0),
+            _ratio(T1, T0),
+            r0 / b0 if b0 > 0 else r0,
+            r1 / b1 if b1 > 0 else r1,
+            float(mu_d),
+            float(mu_v),
+            it_d,
+            it_v,
+            case_d,
+            case_v,
         )
         return TransitionResult(x, xd, diag)
 

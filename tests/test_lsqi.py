@@ -260,11 +260,26 @@ def test_beta_route_matches_b_route_and_runtime_form():
     r_beta = lsqi_solve(f, alpha=alpha, beta=W @ eta0)
     np.testing.assert_allclose(r_beta.x, r_b.x, rtol=1e-12)
     assert r_beta.iterations == r_b.iterations and r_b.case == "active"
-    # The reusable kernel object and the one-shot form agree with the wrapper.
+    # The reusable kernel object and the one-shot form agree with the wrapper on the same
+    # beta exactly, and with the b route (a beta rounded otherwise) to rounding.
     problem = SecularProblem(f.c, f.s)
     y, mu, it, code = problem.solve(W @ eta0, alpha)
-    assert (mu, it, CASES[code]) == (r_b.multiplier, r_b.iterations, r_b.case)
+    assert (mu, it, CASES[code]) == (r_beta.multiplier, r_beta.iterations, r_beta.case)
+    np.testing.assert_array_equal(f.X @ y, r_beta.x)
+    np.testing.assert_allclose(mu, r_b.multiplier, rtol=1e-12)
     np.testing.assert_allclose(f.X @ y, r_b.x, rtol=1e-13)
+    # Started from the sums that a product of the state with start_rows gives, the kernel
+    # takes the same steps to the same answer (to rounding: the sums are ordered otherwise).
+    z = problem.start_rows(W) @ eta0
+    n = problem.n_elastic
+    sums = [float(z[i * n : (i + 1) * n] @ z[i * n : (i + 1) * n]) for i in range(3)]
+    p0, *loop_sums = problem.start(W @ eta0)
+    np.testing.assert_allclose(z[2 * n :], p0, rtol=1e-13)
+    np.testing.assert_allclose(sums, loop_sums, rtol=1e-13)
+    y3, mu3, it3, code3 = problem.solve_from(W @ eta0, alpha, z[2 * n :].tolist(), *sums)
+    assert (it3, code3) == (it, code)
+    np.testing.assert_allclose(mu3, mu, rtol=1e-12)
+    np.testing.assert_allclose(y3, y, rtol=1e-12)
     y2, mu2, _, _ = secular_solve(f.c, f.s, W @ eta0, alpha)
     np.testing.assert_array_equal(y2, y)
     assert mu2 == mu

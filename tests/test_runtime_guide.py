@@ -65,21 +65,26 @@ def guide_retention(f: h5py.File, src: str, dst: str) -> tuple[float, float]:
 def guide_solve(c, s, beta, alpha):
     """Section 4, line by line; returns (y, mu, iterations, case)."""
     E = s > 0
-    p = s[E] * c[E] * beta[E]
+    g = c[E] / s[E]
+    r = g * g
+    t = np.zeros_like(c)
+    t[E] = s[E] * s[E] / c[E]
+    p = g * beta[E]
     if not alpha > 0:
         y = beta / c
         y[E] = 0.0
         return y, (math.inf if E.any() else 0.0), 0, "rigid-only"
 
     def evaluate(mu):
-        D = c[E] ** 2 + mu * s[E] ** 2
+        D = r + mu
         q2 = (p / D) ** 2
-        return q2.sum(), (q2 * s[E] ** 2 / D).sum()
+        return q2.sum(), (q2 / D).sum()
 
-    phi, d = evaluate(0.0)
+    q = beta[E] / g
+    phi, d = (q**2).sum(), ((q / g) ** 2).sum()
     if phi <= alpha**2:
-        return c * beta / c**2, 0.0, 0, "inactive"
-    hi = math.sqrt(np.sum((c[E] * beta[E] / s[E]) ** 2)) / alpha
+        return beta / c, 0.0, 0, "inactive"
+    hi = math.sqrt(np.sum(p**2)) / alpha
     lo, mu, n = 0.0, 0.0, 0
     while True:
         nxt = mu + phi * (math.sqrt(phi) / alpha - 1) / d
@@ -100,7 +105,7 @@ def guide_solve(c, s, beta, alpha):
         if hi - lo <= 4 * EPS * hi:
             break
         assert n < 100, "the guide's root-find reached its cap"
-    return c * beta / (c**2 + mu * s**2), mu, n, "active"
+    return beta / (c + mu * t), mu, n, "active"
 
 
 def guide_apply(f: h5py.File, src: str, dst: str, method: str, rho, eta0, eta_dot0) -> dict:

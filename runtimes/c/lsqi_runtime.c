@@ -638,12 +638,11 @@ lsqi_status lsqi_table_open(const char *path, lsqi_table **out, lsqi_error *err)
 typedef struct {
     int k, n_elastic;
     const int *elastic;   /* n_elastic column indices with s > 0, ascending */
-    const double *ec2;    /* per elastic column: c^2 */
-    const double *es2;    /*                     s^2 */
-    const double *esc;    /*                     s c */
-    const double *gamma;  /*                     c / s */
-    const double *c, *c2, *s2; /* per column */
-    const double *rigid_y;     /* per column: 1 / c where s = 0, else 0 */
+    const double *gamma;  /* per elastic column: c / s */
+    const double *r;      /*                     gamma^2 (phi has its poles at mu = -r) */
+    const double *c;      /* per column: c */
+    const double *t;      /*             s^2 / c (0 where s = 0): y = beta / (c + mu t) */
+    const double *rigid_y; /*            1 / c where s = 0, else 0 */
 } secular;
 
 struct lsqi_transition {
@@ -703,29 +702,24 @@ static double *carve(carver *cv, size_t n) {
     return p;
 }
 
-static size_t secular_doubles(int k, int n_el) { return 4 * (size_t)n_el + 4 * (size_t)k; }
+static size_t secular_doubles(int k, int n_el) { return 2 * (size_t)n_el + 3 * (size_t)k; }
 
 static void secular_init(secular *sp, const factor_set *f, int k, carver *cv, int *elastic) {
     int ne = 0;
     for (int i = 0; i < k; ++i)
         if (f->s[i] > 0.0) elastic[ne++] = i;
-    double *ec2 = carve(cv, (size_t)ne), *es2 = carve(cv, (size_t)ne), *esc = carve(cv, (size_t)ne),
-           *gamma = carve(cv, (size_t)ne), *c = carve(cv, (size_t)k), *c2 = carve(cv, (size_t)k),
-           *s2 = carve(cv, (size_t)k), *rigid_y = carve(cv, (size_t)k);
+    double *gamma = carve(cv, (size_t)ne), *r = carve(cv, (size_t)ne), *c = carve(cv, (size_t)k),
+           *t = carve(cv, (size_t)k), *rigid_y = carve(cv, (size_t)k);
     for (int e = 0; e < ne; ++e) {
-        double ci = f->c[elastic[e]], si = f->s[elastic[e]];
-        ec2[e] = ci * ci;
-        es2[e] = si * si;
-        esc[e] = si * ci;
-        gamma[e] = ci / si;
+        gamma[e] = f->c[elastic[e]] / f->s[elastic[e]];
+        r[e] = gamma[e] * gamma[e];
     }
     for (int i = 0; i < k; ++i) {
         c[i] = f->c[i];
-        c2[i] = f->c[i] * f->c[i];
-        s2[i] = f->s[i] * f->s[i];
+        t[i] = f->s[i] > 0.0 ? f->s[i] * f->s[i] / f->c[i] : 0.0;
         rigid_y[i] = f->s[i] > 0.0 ? 0.0 : 1.0 / f->c[i];
     }
-    *sp = (secular){k, ne, elastic, ec2, es2, esc, gamma, c, c2, s2, rigid_y};
+    *sp = (secular){k, ne, elastic, gamma, r, c, t, rigid_y};
 }
 
 static int count_elastic(const factor_set *f, int k) {
@@ -953,27 +947,26 @@ static lsqi_status secular_solve(const secular *sp, double *y, double alpha, dou
         *case_out = LSQI_CASE_RIGID_ONLY;
         return LSQI_OK;
     }
-    double phi = 0.0, dphi = 0.0; /* phi(0) and -phi'(0)/2 */
+    /* phi(0), -phi'(0)/2 and ||p||^2, p = gamma o beta on the elastic columns. */
+    double phi = 0.0, dphi = 0.0, pp = 0.0;
     for (int e = 0; e < ne; ++e) {
-        double p = sp->esc[e] * beta[sp->elastic[e]];
-        double q = p / sp->ec2[e], qq = q * q;
-        phi += qq;
-        dphi += qq * sp->es2[e] / sp->ec2[e];
+        double b = beta[sp->elastic[e]], g = sp->gamma[e];
+        double q = b / g;
+        phi += q * q;
+        q = q / g;
+        dphi += q * q;
+        double p = g * b;
+        pp += p * p;
     }
     double a2 = alpha * alpha;
     if (phi <= a2) {
-        for (int i = 0; i < k; ++i) y[i] = sp->c[i] * beta[i] / sp->c2[i];
+        for (int i = 0; i < k; ++i) y[i] = beta[i] / sp->c[i];
         *mu_out = 0.0;
         *case_out = LSQI_CASE_INACTIVE;
         return LSQI_OK;
     }
-    /* phi(mu) <= ||gamma o beta||^2 / mu^2, so the root lies below hi. */
-    double g = 0.0;
-    for (int e = 0; e < ne; ++e) {
-        double t = sp->gamma[e] * beta[sp->elastic[e]];
-        g += t * t;
-    }
-    double hi = sqrt(g) / alpha, lo = 0.0, mu = 0.0;
+    /* phi(mu) <= ||p||^2 / mu^2, so the root lies below hi. */
+    double hi = sqrt(pp) / alpha, lo = 0.0, mu = 0.0;
     int it = 0;
     for (;;) {
         /* Newton on psi = 1/sqrt(phi) - 1/alpha: mu += phi (sqrt(phi)/alpha - 1) / (-phi'/2). */
@@ -990,11 +983,11 @@ static lsqi_status secular_solve(const secular *sp, double *y, double alpha, dou
         phi = 0.0;
         dphi = 0.0;
         for (int e = 0; e < ne; ++e) {
-            double p = sp->esc[e] * beta[sp->elastic[e]];
-            double d = sp->ec2[e] + mu * sp->es2[e];
+            double p = sp->gamma[e] * beta[sp->elastic[e]];
+            double d = sp->r[e] + mu;
             double q = p / d, qq = q * q;
             phi += qq;
-            dphi += qq * sp->es2[e] / d;
+            dphi += qq / d;
         }
         ++it;
         if (fabs(sqrt(phi) - alpha) <= RTOL * alpha) break;
@@ -1009,7 +1002,7 @@ static lsqi_status secular_solve(const secular *sp, double *y, double alpha, dou
                         "alpha=%.17g)",
                         it, lo, hi, alpha);
     }
-    for (int i = 0; i < k; ++i) y[i] = sp->c[i] * beta[i] / (sp->c2[i] + mu * sp->s2[i]);
+    for (int i = 0; i < k; ++i) y[i] = beta[i] / (sp->c[i] + mu * sp->t[i]);
     *mu_out = mu;
     *it_out = it;
     *case_out = LSQI_CASE_ACTIVE;
