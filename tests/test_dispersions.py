@@ -451,6 +451,18 @@ def test_check_view_spread_and_forecasts(sample):
     assert codes.count("MD006-energy") == len(TIMES) - 1
     assert "MD002-swapped" not in codes and "MD007-failed" not in codes
     assert report.dispersions.dispersions == [1, 2, 3]
+    # The manifest's own points: the forecasts fit where the build does, and say nothing more.
+    assert not any("chosen per dispersion" in f.message for f in report.findings)
+
+
+def test_check_view_says_where_its_forecasts_fit_under_a_joint_selection(sample, tmp_path):
+    joint = run_checks(manifest=_auto(sample, tmp_path, ""))
+    energy = [f for f in joint.findings if f.code == "MD006-energy"]
+    assert len(energy) == len(TIMES) - 1
+    assert all("gridpoints chosen per dispersion" in f.message for f in energy)
+    each = run_checks(manifest=_auto(sample, tmp_path, "gridpoints: each, "))
+    energy = [f for f in each.findings if f.code == "MD006-energy"]
+    assert energy and not any("chosen per dispersion" in f.message for f in energy)
 
 
 def test_check_view_finds_a_swap_and_a_broken_dispersion(sample, tmp_path):

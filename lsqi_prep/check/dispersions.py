@@ -67,6 +67,9 @@ class DispersionView:
         each with the dispersion that gave it (keys ``*_dispersion``).
     failed : dict
         Dispersion id -> message.
+    basis : str
+        Where the forecasts fit, when that is not where a build of the set fits ("" when it
+        is: the manifest's own points, or a selection per dispersion in both).
     """
 
     models: list
@@ -78,6 +81,15 @@ class DispersionView:
     swaps: list = dataclasses.field(default_factory=list)
     forecasts: dict = dataclasses.field(default_factory=dict)
     failed: dict = dataclasses.field(default_factory=dict)
+    basis: str = ""
+
+
+#: The forecasts' fit under a joint selection: each dispersion is read once, so the view
+#: chooses per dispersion, where the build chooses one set over the sample.
+PER_DISPERSION_BASIS = (
+    "forecast at gridpoints chosen per dispersion; a build of this set chooses one set over "
+    "the sample (dispersions.gridpoints: joint), and its tables' figures differ from these"
+)
 
 
 def _model_inputs(man: Manifest, prepared) -> dict:
@@ -129,6 +141,8 @@ def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
         {pm.spec.name: pm.modes.mode_ids for pm in nominal},
         {pm.spec.name: pm.modes.frequencies_hz for pm in nominal},
     )
+    if spec.gridpoints == "joint" and any(g.method == "auto" for g in man.gridpoint_specs()):
+        view.basis = PER_DISPERSION_BASIS
     rows: dict = {pm.spec.name: ([], []) for pm in nominal}
     try:
         _forecast(view, nominal_man, _model_inputs(nominal_man, nominal), spec.nominal, cfg)
@@ -242,6 +256,8 @@ def report_dispersions(view: DispersionView, out: Collector, cfg: CheckConfig, f
             parts.append(
                 f"LSQI residual up to {w['residual']:.3g} (dispersion {w['residual_dispersion']})"
             )
+        if view.basis:
+            parts.append(view.basis)
         out.add(
             "MD006-energy",
             f"over {w['n']} dispersion(s): " + "; ".join(parts),
