@@ -344,12 +344,12 @@ def _check_arguments(A, w) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _gsvd(A: np.ndarray, w: np.ndarray):
-    """Kernel of :func:`gsvd_factors`; trusts its (validated, full-rank) inputs."""
-    # scipy is imported here, where factors are computed: a runtime that loads a table and
-    # checks its factors (this module's factor_checks) needs numpy only, and importing
-    # scipy.linalg would add a fifth of a second to every simulator's start-up.
-    import scipy.linalg
+    """Kernel of :func:`gsvd_factors`; trusts its (validated, full-rank) inputs.
 
+    numpy's LAPACK routines only (Householder QR, divide-and-conquer SVD ``gesdd``, and the
+    back substitution of :func:`_solve_upper`): scipy.linalg, which the build would otherwise
+    import for them, takes a fifth of a second to import, in every build and every worker.
+    """
     m, k = A.shape
     rigid = np.flatnonzero(w == 0.0)
     elastic = np.flatnonzero(w > 0.0)
@@ -367,12 +367,12 @@ def _gsvd(A: np.ndarray, w: np.ndarray):
 
     A_E = A[:, elastic]
     if r:
-        Q_R, R_R = scipy.linalg.qr(A[:, rigid], mode="economic")
+        Q_R, R_R = np.linalg.qr(A[:, rigid], mode="reduced")
         # Project twice: one pass of I - Q Q^T leaves O(eps ||A_E||) in range(Q_R).
         P_AE = A_E - Q_R @ (Q_R.T @ A_E)
         P_AE -= Q_R @ (Q_R.T @ P_AE)
         U[:, :r] = Q_R
-        X[np.ix_(rigid, np.arange(r))] = scipy.linalg.solve_triangular(R_R, np.eye(r))
+        X[np.ix_(rigid, np.arange(r))] = _solve_upper(R_R, np.eye(r))
         V[rigid, np.arange(r)] = 1.0
         c[:r] = 1.0
         s[:r] = 0.0
@@ -380,7 +380,7 @@ def _gsvd(A: np.ndarray, w: np.ndarray):
         P_AE = A_E
     if e:
         w_E = w[elastic]
-        U_E, sigma, Wt = scipy.linalg.svd(P_AE / w_E, full_matrices=False, lapack_driver="gesdd")
+        U_E, sigma, Wt = np.linalg.svd(P_AE / w_E, full_matrices=False)  # gesdd
         if r:
             # The left vectors of the small singular values are the ones rounding tilts into
             # range(Q_R); one more projection keeps U's columns mutually orthogonal.
@@ -393,7 +393,7 @@ def _gsvd(A: np.ndarray, w: np.ndarray):
         U[:, r:] = U_E
         X[np.ix_(elastic, cols)] = X_EE
         if r:
-            X[np.ix_(rigid, cols)] = -scipy.linalg.solve_triangular(R_R, Q_R.T @ (A_E @ X_EE))
+            X[np.ix_(rigid, cols)] = -_solve_upper(R_R, Q_R.T @ (A_E @ X_EE))
         V[np.ix_(elastic, cols)] = Wt.T
         c[r:] = c_E
         s[r:] = s_E
@@ -403,6 +403,17 @@ def _gsvd(A: np.ndarray, w: np.ndarray):
 #: Seed of the random vectors of :func:`factor_checks` with ``probes``: a table gets the same
 #: verdict every time it is loaded.
 PROBE_SEED = 20120813
+
+
+def _solve_upper(R: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``R^-1 B`` for upper-triangular ``R`` (r x r, r the few rigid columns) by back
+    substitution, row by row over all of B's columns at once."""
+    Y = np.array(B, dtype=np.float64)
+    for i in range(R.shape[0] - 1, -1, -1):
+        if i + 1 < R.shape[0]:
+            Y[i] -= R[i, i + 1 :] @ Y[i + 1 :]
+        Y[i] /= R[i, i]
+    return Y
 
 
 def factor_checks(

@@ -15,11 +15,19 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import scipy.linalg
 
 from .modeset import ModeSet
 
 __all__ = ["Tracking", "common_dofs", "follow_modes", "mac_matrix", "track_modes"]
+
+
+def _subspace_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest principal angle between the column spaces of ``a`` and ``b``, in degrees."""
+    # Imported here: a build that tracks no near-repeated groups (every build with the
+    # manifest's modes) starts without scipy.linalg (a fifth of a second).
+    import scipy.linalg
+
+    return float(np.degrees(np.max(scipy.linalg.subspace_angles(a, b))))
 
 
 def _assignment(mac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -184,7 +192,7 @@ def track_modes(
                 in_group_src[i] = (side, g_id)
             for j in gb:
                 in_group_dst[j] = (side, g_id)
-            angle = float(np.degrees(np.max(scipy.linalg.subspace_angles(pa[:, ga], pb[:, gb]))))
+            angle = _subspace_angle_deg(pa[:, ga], pb[:, gb])
             if angle <= subspace_angle_deg:
                 individually = all(i in ok for i in ga)
                 for i, j in zip(ga, gb, strict=True):

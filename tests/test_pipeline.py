@@ -7,6 +7,7 @@ upper stage with half the points (a staging event).
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -193,3 +194,25 @@ def test_build_warns_of_exactly_what_validate_reports(tmp_path):
     )
     found = sorted(f"{f.path}: {f.message}" for f in validate_table(out) if f.severity == "warning")
     assert warned == found and len(found) > 2
+
+
+def test_a_build_with_the_manifests_points_imports_no_scipy(tmp_path):
+    # The factors come from numpy's LAPACK routines; scipy (a fifth of a second to import) is
+    # for selections, tracking of near-repeated groups, and the checks.
+    root = Path(__file__).resolve().parents[1] / "sample_fems"
+    for manifest in ("manifest.yaml", "manifest-punch.yaml"):
+        code = (
+            "import atexit, sys\n"
+            "atexit.register(lambda: print('scipy' in sys.modules))\n"
+            "from lsqi_prep.cli import main\n"
+            f"sys.argv = ['lsqi-prep', 'build', {str(root / manifest)!r}, '-o', "
+            f"{str(tmp_path / 'out.h5')!r}]\n"
+            "main()\n"
+        )
+        r = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, timeout=300
+        )
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.strip().splitlines()[-1] == "False", manifest
+        assert runtime.load(tmp_path / "out.h5").models
+        (tmp_path / "out.h5").unlink()

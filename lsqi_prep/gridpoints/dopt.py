@@ -15,7 +15,6 @@ Trusting kernel: arguments are checked by :func:`lsqi_prep.gridpoints.select.sel
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from .linalg import CHUNK, FLOOR_REL, RANK_RTOL, logdet_floor, logdet_spd, svd_full
 from .quality import worst_cond
@@ -91,6 +90,8 @@ class _Model:
             s = y @ y.T
             s[np.diag_indices_from(s)] += 1.0
             low = np.linalg.cholesky(s)
+            import scipy.linalg  # here: a build with the manifest's points needs none of it
+
             u = scipy.linalg.solve_triangular(low, y @ old_a.T, lower=True).T
         self.dcols = np.hstack([self.dcols, u])
         self.dsteps = np.concatenate([self.dsteps, np.full(u.shape[1], step, dtype=np.int64)])

@@ -7,7 +7,6 @@ Trusting kernels: arguments are checked by :func:`lsqi_prep.gridpoints.select.se
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 # MATH.md fails it above 1e8).
 RANK_RTOL = 1e-10
@@ -34,7 +33,13 @@ def svals(blk: np.ndarray, idx: np.ndarray) -> np.ndarray:
     if x.shape[0] > 2 * x.shape[1]:
         # Tall: singular values of the triangular factor (QR is backward stable; no A^T A).
         x = np.linalg.qr(x, mode="r")
-    return scipy.linalg.svdvals(x)
+    return _svdvals(x)
+
+
+def _svdvals(x: np.ndarray) -> np.ndarray:
+    # numpy's driver is gesdd, as scipy's svdvals; scipy.linalg is not imported for it (a
+    # fifth of a second of a build's start-up with the manifest's points).
+    return np.linalg.svd(x, compute_uv=False)
 
 
 def svals_tall(x: np.ndarray) -> np.ndarray:
@@ -45,6 +50,8 @@ def svals_tall(x: np.ndarray) -> np.ndarray:
     factor of a QR done in row chunks (TSQR: backward stable, one chunk copied at a time).
     """
     k = x.shape[1]
+    import scipy.linalg  # here: only figures of very tall matrices need it
+
     lam = scipy.linalg.eigvalsh(x.T @ x, check_finite=False)[::-1]
     if lam[0] > 0 and lam[-1] > _GRAM_MAX_COND**-2 * lam[0]:
         return np.sqrt(lam)
@@ -52,7 +59,7 @@ def svals_tall(x: np.ndarray) -> np.ndarray:
     r = np.zeros((0, k))
     for lo in range(0, x.shape[0], step):
         r = np.linalg.qr(np.vstack([r, x[lo : lo + step]]), mode="r")
-    return scipy.linalg.svdvals(r)
+    return _svdvals(r)
 
 
 def logdet_spd(a: np.ndarray) -> np.ndarray:
@@ -89,6 +96,8 @@ def logdet_floor(a: np.ndarray, floor: float) -> np.ndarray:
 # --------------------------------------------------------------------------- D-optimal engine
 def svd_full(rows: np.ndarray):
     """Full SVD of the selected rows: the divide-and-conquer driver, gesvd if it fails."""
+    import scipy.linalg  # here: only a selection needs it
+
     try:
         return scipy.linalg.svd(rows, full_matrices=True, lapack_driver="gesdd", check_finite=False)
     except np.linalg.LinAlgError:  # pragma: no cover - rare gesdd convergence failure

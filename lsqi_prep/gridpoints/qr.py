@@ -7,12 +7,13 @@ the pivoting restarts on the remaining candidates.  Trusting kernel (see
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from .linalg import RANK_RTOL
 
 
 def qr_order(blocks, count, forced_idx) -> np.ndarray:
+    import scipy.linalg  # here: only a selection needs it (see gsvd._gsvd)
+
     n, c = blocks[0].shape[:2]
     # Columns are candidate rows, each stacked over the models.
     x = np.vstack([b.reshape(n * c, b.shape[2]).T for b in blocks])
