@@ -591,8 +591,14 @@ class _Ctx:
         return value
 
 
-def load_manifest(path) -> Manifest:
+def load_manifest(path, text: str | None = None) -> Manifest:
     """Parse and check a manifest file.
+
+    Parameters
+    ----------
+    path : path
+    text : str, optional
+        The file's text, when the caller has read it (the file is then not read again).
 
     Raises
     ------
@@ -600,7 +606,7 @@ def load_manifest(path) -> Manifest:
         Naming the file, the line, the key, what was expected and what was found.
     """
     path = Path(path)
-    return _parse(path, read_text(path, "manifest", ManifestError))
+    return _parse(path, read_text(path, "manifest", ManifestError) if text is None else text)
 
 
 @functools.lru_cache(maxsize=8)

@@ -1,18 +1,21 @@
 """``build`` and ``validate``: write a lookup table from a manifest, and check one.
 
-The build's modules (numpy, scipy, h5py) are imported when a command runs: a dispersed build
-starts its workers first, so they import them while this process does.
+The build's modules (numpy, h5py) are imported when a command runs: a dispersed build starts
+its workers first, before this process parses the manifest, so that they import them while
+this process does.
 """
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 
 import click
 
 from ..atomic import output_lock
-from ..manifest import load_manifest
+from ..errors import ManifestError
+from ..textio import read_text
 from ._common import (
     EXIT_FINDINGS,
     EXIT_OK,
@@ -158,7 +161,32 @@ def build(manifest, output, progress, quiet, jobs, scheduler, resume):
     """Build the HDF5 lookup table from a YAML manifest (one per dispersion of a dispersed
     manifest, with OUTPUT/index.json; exit 1 when a dispersion failed)."""
     refuse_stdout(output, "-o", "the table")
-    man = load_manifest(manifest)
+    text = read_text(manifest, "manifest", ManifestError)
+    engine = None
+    if _DISPERSED.search(text):
+        from ..dispersions.engines import make_engine
+
+        # The engine first: its workers start (and import the build's modules) while this
+        # process parses the manifest and imports them too.  A manifest that turns out not
+        # to be dispersed, or not valid, closes it again.
+        engine = make_engine(jobs, scheduler)
+    try:
+        _build(text, manifest, output, progress, quiet, jobs, scheduler, resume, engine)
+    finally:
+        if engine is not None:
+            engine.close()
+
+
+#: A top-level ``dispersions:`` key in block style, the way manifests write it: a quick look
+#: at the text, before it is parsed, to start a dispersed build's workers early (a manifest
+#: that spells it otherwise starts them after parsing).
+_DISPERSED = re.compile(r"""^(dispersions|'dispersions'|"dispersions")[ \t]*:""", re.M)
+
+
+def _build(text, manifest, output, progress, quiet, jobs, scheduler, resume, engine):
+    from ..manifest import load_manifest
+
+    man = load_manifest(manifest, text=text)
     terminal = sys.stderr.isatty()
     if man.dispersions is None:
         given = [o for o, v in (("--jobs", jobs), ("--scheduler", scheduler)) if v is not None]
@@ -177,11 +205,11 @@ def build(manifest, output, progress, quiet, jobs, scheduler, resume):
             )
         click.echo(build_text(summary))
         return
-    from ..dispersions.engines import make_engine
+    own = engine is None  # else the caller started it early, and closes it
+    if own:
+        from ..dispersions.engines import make_engine
 
-    # The engine first: its workers start (and import the build's modules) while this
-    # process imports them too.
-    engine = make_engine(jobs, scheduler)
+        engine = make_engine(jobs, scheduler)
     try:
         from ..dispersions.batch import build_set
 
@@ -194,7 +222,8 @@ def build(manifest, output, progress, quiet, jobs, scheduler, resume):
             progress=set_progress(terminal and progress is not False) if show else None,
         )
     finally:
-        engine.close()
+        if own:
+            engine.close()
     click.echo(set_text(summary))
     sys.exit(EXIT_FINDINGS if summary.failed else EXIT_OK)
 
