@@ -520,3 +520,24 @@ def test_sample_dispersions_over_times_without_the_staging(tmp_path):
     man = load_manifest(tmp_path / "manifest.yaml")
     assert [(t.from_, t.to) for t in man.transitions] == [("t060", "t075")]
     assert "energy_retention" not in (tmp_path / "manifest.yaml").read_text()
+
+
+def test_cli_a_dispersed_manifest_that_is_not_valid_is_refused_with_its_workers_started(
+    sample, tmp_path
+):
+    # The text says dispersions, so the workers start before parsing; the parse fails and the
+    # command ends as for any bad manifest, with the engine closed and nothing written.
+    bad = tmp_path / "bad.yaml"
+    bad.write_text((sample / "manifest.yaml").read_text() + "colour: blue\n")
+    out = tmp_path / "out"
+    r = CliRunner().invoke(main, ["build", str(bad), "-o", str(out), "--jobs", "2"])
+    assert r.exit_code == 2 and "colour" in r.output, r.output
+    assert not out.exists()
+    # And a manifest whose text only mentions dispersions in a comment builds one table.
+    one = tmp_path / "one.yaml"
+    root = Path(__file__).resolve().parents[1] / "sample_fems"
+    text = (root / "manifest.yaml").read_text()
+    text = text.replace("source: ", f"source: {root}/").replace("geometry: ", f"geometry: {root}/")
+    one.write_text("# dispersions: none here\n" + text)
+    r = CliRunner().invoke(main, ["build", str(one), "-o", str(tmp_path / "t.h5")])
+    assert r.exit_code == 0, r.output
