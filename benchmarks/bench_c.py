@@ -81,11 +81,11 @@ def run(tmp: Path) -> dict:
 
     tr = runtime.load(path).transition("a", "b")
     times = []
-    for _ in range(21):
+    for _ in range(101):
         t0 = time.process_time()
-        for _ in range(200):
+        for _ in range(100):
             tr.apply(eta, eta_dot)
-        times.append((time.process_time() - t0) / 200)
+        times.append((time.process_time() - t0) / 100)
     python_apply = statistics.median(times)
     d = tr.apply(eta, eta_dot).diagnostics
 
@@ -110,6 +110,6 @@ def run(tmp: Path) -> dict:
         "apply pinv with diagnostics": figure("apply_pinv"),
         "Python apply lsqi, same transition and state": (
             f"least {min(times) * 1e6:.1f} us, median {python_apply * 1e6:.1f} us "
-            "(process CPU time, 21 rounds of 200 calls)"
+            "(process CPU time, 101 rounds of 100 calls)"
         ),
     }

@@ -40,6 +40,20 @@ def _median_time(fn, repeat: int, number: int = 1) -> float:
     return statistics.median(times)
 
 
+def _interleaved_medians(fns: dict, rounds: int, number: int) -> dict:
+    """Per function, the median over ``rounds`` of the time of one call (averaged over
+    ``number`` calls), the functions taking turns round by round: a slow spell of a shared
+    machine then falls on a few rounds of each instead of on all the rounds of one."""
+    times = {name: [] for name in fns}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            times[name].append((time.perf_counter() - t0) / number)
+    return {name: statistics.median(t) for name, t in times.items()}
+
+
 def _beam_like(m: int, k: int, rng) -> np.ndarray:
     """Free-free-beam-like shapes at m rows: smooth, with a decade of conditioning."""
     x = np.linspace(0.0, 1.0, m)[:, None]
@@ -96,25 +110,32 @@ def bench_apply(rng) -> list[str]:
     tr = Transition(src, dst, "lsqi", 1.0)
     eta, eta_dot = rng.standard_normal(k) * 1e-3, rng.standard_normal(k) * 1e-2
     its = tr.apply(eta, eta_dot).diagnostics
-    t_apply = _median_time(lambda: tr.apply(eta, eta_dot), repeat=50, number=200)
+    pinv = Transition(src, dst, "pinv", 1.0)
+    t = _interleaved_medians(
+        {
+            "lsqi": lambda: tr.apply(eta, eta_dot),
+            "state": lambda: tr.apply(eta, eta_dot, diagnostics=False),
+            "pinv": lambda: pinv.apply(eta, eta_dot),
+        },
+        rounds=201,
+        number=100,
+    )
     out.append(
         f"Transition(...) forming W = U^T S etc. ({m} rows, {k} modes): {t_form * 1e6:.1f} us"
     )
     out.append(
         f"transition.apply lsqi ({n_grid} gridpoints x 2 components, {k} modes): median "
-        f"{t_apply * 1e6:.1f} us over 50 x 200 calls (root-find iterations: displacement "
-        f"{its.displacement_iterations}, velocity {its.velocity_iterations})"
+        f"{t['lsqi'] * 1e6:.1f} us over 201 rounds of 100 calls, the three figures here taking "
+        f"turns (root-find iterations: displacement {its.displacement_iterations}, velocity "
+        f"{its.velocity_iterations})"
     )
-    t_state = _median_time(lambda: tr.apply(eta, eta_dot, diagnostics=False), repeat=50, number=200)
     out.append(
         "transition.apply lsqi, the new state only (diagnostics=False): "
-        f"median {t_state * 1e6:.1f} us"
+        f"median {t['state'] * 1e6:.1f} us"
     )
-    pinv = Transition(src, dst, "pinv", 1.0)
-    t_pinv = _median_time(lambda: pinv.apply(eta, eta_dot), repeat=50, number=200)
     out.append(
-        f"transition.apply pinv (same size): median {t_pinv * 1e6:.1f} us; "
-        f"lsqi/pinv = {t_apply / t_pinv:.2f}"
+        f"transition.apply pinv (same size): median {t['pinv'] * 1e6:.1f} us; "
+        f"lsqi/pinv = {t['lsqi'] / t['pinv']:.2f}"
     )
     return out
 
