@@ -62,8 +62,9 @@ FIT_EVERY = 10
 #: Runs of each timed command (the medians are reported).
 REPEAT = 1 if QUICK else 3
 
-#: The command, with its peak resident memory written to the file named in LSQI_BENCH_PEAK
-#: as it exits (the ``lsqi-prep`` script does no more than the last two lines).
+#: The command, with its peak resident memory and its own CPU seconds (every thread of it, not
+#: its workers) written to the file named in LSQI_BENCH_PEAK as it exits (the ``lsqi-prep``
+#: script does no more than the last two lines).
 _RUNNER = """
 import atexit, os, sys
 
@@ -73,8 +74,9 @@ def _peak():
             kb = next(int(l.split()[1]) for l in f if l.startswith("VmHWM:"))
     except (OSError, StopIteration):
         return
+    t = os.times()
     with open(os.environ["LSQI_BENCH_PEAK"], "w") as f:
-        f.write(str(kb / 1024))
+        f.write(f"{kb / 1024} {t.user + t.system}")
 
 atexit.register(_peak)
 from lsqi_prep.cli import main
@@ -183,10 +185,8 @@ def _finish(run, out: Path) -> dict:
     if p.returncode != 0:
         raise RuntimeError(f"{what}: exit {p.returncode}: {text}")
     index = json.loads((out / "index.json").read_text())
-    return {
-        "rss_MiB": float(peak.read_text()) if peak.is_file() else float("nan"),
-        "failed": index["summary"]["failed"],
-    }
+    rss, cpu = peak.read_text().split() if peak.is_file() else ("nan", "nan")
+    return {"rss_MiB": float(rss), "cpu_s": float(cpu), "failed": index["summary"]["failed"]}
 
 
 def _command(manifest: Path, out: Path, *engine: str) -> dict:
@@ -209,7 +209,12 @@ def _halves_at_once(first: Path, rest: Path, out: Path) -> dict:
             if p.poll() is None:
                 p.kill()
                 p.wait()
-    return {"seconds": time.perf_counter() - t0, "rss_MiB": float("nan"), "failed": failed}
+    return {
+        "seconds": time.perf_counter() - t0,
+        "rss_MiB": float("nan"),
+        "cpu_s": float("nan"),
+        "failed": failed,
+    }
 
 
 def _median(runs: list[dict]) -> dict:
@@ -367,6 +372,11 @@ def run() -> dict:
     one, two = runs["1 worker"], runs["2 workers"]
     ceiling = runs["two 1-worker commands on halves at once"]
     figures["2 workers / 1 worker (aim >= 1.7)"] = one["seconds"] / two["seconds"]
+    # Above 1 when the 1-worker command's own threads (the inputs' SHA-256 beside the parsing)
+    # already use some of the second core.
+    figures["1 worker: cores the command keeps busy (its CPU seconds / wall seconds)"] = (
+        one["cpu_s"] / one["seconds"]
+    )
     figures["two halves at once / 1 worker (this machine's ceiling for 2 workers)"] = (
         one["seconds"] / ceiling["seconds"]
     )
