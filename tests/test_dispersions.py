@@ -20,6 +20,8 @@ from click.testing import CliRunner
 from lsqi_prep import load, runtime
 from lsqi_prep.build import build_table
 from lsqi_prep.check import run_checks
+from lsqi_prep.check.config import load_config
+from lsqi_prep.check.modelset import ModelInput, energy_forecast
 from lsqi_prep.cli import main
 from lsqi_prep.dispersions import tasks
 from lsqi_prep.dispersions.batch import build_set, joint_gridpoints
@@ -451,18 +453,65 @@ def test_check_view_spread_and_forecasts(sample):
     assert codes.count("MD006-energy") == len(TIMES) - 1
     assert "MD002-swapped" not in codes and "MD007-failed" not in codes
     assert report.dispersions.dispersions == [1, 2, 3]
-    # The manifest's own points: the forecasts fit where the build does, and say nothing more.
-    assert not any("chosen per dispersion" in f.message for f in report.findings)
+    assert report.dispersions.gridpoints is None  # the manifest's own points
 
 
-def test_check_view_says_where_its_forecasts_fit_under_a_joint_selection(sample, tmp_path):
-    joint = run_checks(manifest=_auto(sample, tmp_path, ""))
-    energy = [f for f in joint.findings if f.code == "MD006-energy"]
-    assert len(energy) == len(TIMES) - 1
-    assert all("gridpoints chosen per dispersion" in f.message for f in energy)
+def test_check_view_forecasts_at_the_points_a_build_chooses_jointly(sample, tmp_path, monkeypatch):
+    # The view reads each file once: the selection's sample first, its candidate rows kept
+    # until the points are chosen, then the rest; the points are the build's.
+    from lsqi_prep.check import dispersions as view_module
+
+    plans = []
+    real = view_module.plan_fit
+
+    def plan_fit(man, prepared, segments, given=None):
+        plans.append(given)
+        return real(man, prepared, segments, given=given)
+
+    monkeypatch.setattr(view_module, "plan_fit", plan_fit)
+    for extra, over in (("", [0, 1, 2, 3]), ("sample: 1, ", [0, 1])):
+        path = _auto(sample, tmp_path, extra)
+        plans.clear()
+        report = run_checks(manifest=path)
+        view = report.dispersions
+        built = build_set(
+            load_manifest(path), tmp_path / f"built{len(over)}", SerialEngine(), settings=SETTINGS
+        )
+        assert view.gridpoints["over"] == built.gridpoints["over"] == over
+        assert view.gridpoints["ids"] == built.gridpoints["ids"]
+        assert view.gridpoints["groups"] == built.gridpoints["groups"]
+        # Every dispersion's forecast was planned at those points, the models' own lists.
+        assert len(plans) == 4
+        for given in plans:
+            points, _ = given
+            for g in built.gridpoints["groups"]:
+                assert all(points[m] == g["ids"] for m in g["models"])
+        energy = [f for f in report.findings if f.code == "MD006-energy"]
+        assert len(energy) == len(TIMES) - 1
+        # Every dispersion forecast, the sample's once the points were chosen.
+        assert all("over 4 dispersion(s)" in f.message for f in energy)
+        assert view.dispersions == [1, 2, 3]
+        # And the forecasts are those of the built tables' models.
+        cfg, man = load_config(), load_manifest(path)
+        tables = [runtime.load(tmp_path / f"built{len(over)}" / f"d{d:03d}.h5") for d in range(4)]
+        modes = [
+            {pm.spec.name: pm.modes for pm in load_models(man.for_dispersion(d))} for d in range(4)
+        ]
+        for (a, b), worst in view.forecasts.items():
+            values = []
+            for table, ms in zip(tables, modes, strict=True):
+                src, dst = table.model(a), table.model(b)
+                fc = energy_forecast(
+                    ModelInput(a, ms[a], np.asarray(src.rigid, bool), src.dofs, src),
+                    ModelInput(b, ms[b], np.asarray(dst.rigid, bool), dst.dofs, dst),
+                    cfg,
+                    table.planned_retention(a, b) or (1.0, 1.0),
+                )
+                values.append(fc.pinv_v)
+            assert worst["pinv_v"] == pytest.approx(max(values), rel=1e-9), (a, b)
     each = run_checks(manifest=_auto(sample, tmp_path, "gridpoints: each, "))
-    energy = [f for f in each.findings if f.code == "MD006-energy"]
-    assert energy and not any("chosen per dispersion" in f.message for f in energy)
+    assert each.dispersions.gridpoints is None
+    assert [f.code for f in each.findings].count("MD006-energy") == len(TIMES) - 1
 
 
 def test_check_view_finds_a_swap_and_a_broken_dispersion(sample, tmp_path):

@@ -11,12 +11,16 @@ subspaces), which gives per nominal mode the frequency it has in each dispersion
 - MD003: frequencies more than ``modelset.dispersion_outlier_sigma`` standard deviations from
   the mean; MD004: nominal modes whose best MAC in a dispersion is below ``modelset.mac_match``;
 - MD005 / MD006: the twang forecast (:func:`~.modelset.energy_forecast`, the runtime's
-  transition on the models as the build stores them) of every transition of every dispersion,
-  the worst over the set per transition;
+  transition on the models as the build stores them, at the gridpoints the build fits at) of
+  every transition of every dispersion, the worst over the set per transition;
 - MD007: a dispersion that cannot be read or prepared.
 
 Models are read one dispersion at a time (each file once); only the nominal's models and a few
-numbers per dispersion are kept.
+numbers per dispersion are kept.  Under a joint selection (``method: auto`` with
+``dispersions.gridpoints: joint``) the selection's sample is read first and its candidate rows
+kept, as a build keeps them, until the points are chosen
+(:func:`lsqi_prep.gridpoints.plan.choose_jointly`, the build's own); the sample's forecasts are
+made then, and every later dispersion's at those points.
 """
 
 from __future__ import annotations
@@ -27,8 +31,8 @@ import numpy as np
 
 from ..errors import LsqiError
 from ..factors import factor_model
-from ..gridpoints.plan import plan_fit
-from ..load import load_models
+from ..gridpoints.plan import choose_jointly, plan_fit
+from ..load import fit_rows, load_models
 from ..manifest import Manifest
 from ..segments import plan_segments
 from .config import CheckConfig
@@ -67,9 +71,9 @@ class DispersionView:
         each with the dispersion that gave it (keys ``*_dispersion``).
     failed : dict
         Dispersion id -> message.
-    basis : str
-        Where the forecasts fit, when that is not where a build of the set fits ("" when it
-        is: the manifest's own points, or a selection per dispersion in both).
+    gridpoints : dict or None
+        The joint selection's figures (as a build writes them into ``index.json``), when the
+        forecasts fit at points chosen jointly.
     """
 
     models: list
@@ -81,21 +85,16 @@ class DispersionView:
     swaps: list = dataclasses.field(default_factory=list)
     forecasts: dict = dataclasses.field(default_factory=dict)
     failed: dict = dataclasses.field(default_factory=dict)
-    basis: str = ""
+    gridpoints: dict | None = None
 
 
-#: The forecasts' fit under a joint selection: each dispersion is read once, so the view
-#: chooses per dispersion, where the build chooses one set over the sample.
-PER_DISPERSION_BASIS = (
-    "forecast at gridpoints chosen per dispersion; a build of this set chooses one set over "
-    "the sample (dispersions.gridpoints: joint), and its tables' figures differ from these"
-)
-
-
-def _model_inputs(man: Manifest, prepared) -> dict:
+def _model_inputs(man: Manifest, prepared, given=None, points=None) -> dict:
     """The models as the build stores them, for the energy forecasts (None where the model
-    cannot be factored: the per-model checks say why)."""
-    plan = plan_fit(man, prepared, plan_segments(man, [pm.modes.point_ids for pm in prepared]))
+    cannot be factored: the per-model checks say why).  ``given``: the jointly chosen points;
+    ``points``: each model's point ids at the pool when ``prepared`` holds only fit rows."""
+    if points is None:
+        points = [pm.modes.point_ids for pm in prepared]
+    plan = plan_fit(man, prepared, plan_segments(man, points), given=given)
     out = {}
     for pm in prepared:
         name = pm.spec.name
@@ -141,23 +140,57 @@ def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
         {pm.spec.name: pm.modes.mode_ids for pm in nominal},
         {pm.spec.name: pm.modes.frequencies_hz for pm in nominal},
     )
-    if spec.gridpoints == "joint" and any(g.method == "auto" for g in man.gridpoint_specs()):
-        view.basis = PER_DISPERSION_BASIS
-    rows: dict = {pm.spec.name: ([], []) for pm in nominal}
-    try:
-        _forecast(view, nominal_man, _model_inputs(nominal_man, nominal), spec.nominal, cfg)
-    except LsqiError:
-        pass  # the model-set checks of the nominal report it
-    for d in spec.ids[1:]:
+    joint = spec.gridpoints == "joint" and any(g.method == "auto" for g in man.gridpoint_specs())
+    sample = spec.selection_sample() if joint else ()
+    # A joint selection's sample as it is read: dispersion -> (its fit rows, its points at the
+    # pool, its manifest), kept until every dispersion of the sample has been tried.
+    held: dict = {}
+    unread = set(sample)
+    given = None
+
+    def forecast(d, dman, prepared, points=None) -> None:
+        try:
+            _forecast(view, dman, _model_inputs(dman, prepared, given, points), d, cfg)
+        except LsqiError:
+            pass  # the model-set checks of the model report it
+
+    def sampled(d, dman=None, prepared=None) -> None:
+        """Keep a dispersion of the sample (None when it could not be read); once the whole
+        sample is tried, choose the points and forecast the sample at them."""
+        nonlocal given
+        if prepared is not None:
+            points = [pm.modes.point_ids for pm in prepared]
+            held[d] = ([fit_rows(dman, pm) for pm in prepared], points, dman)
+        unread.discard(d)
+        if unread or not held:
+            return
+        try:
+            given, view.gridpoints = choose_jointly(man, {k: v[:2] for k, v in held.items()})
+        except LsqiError:
+            pass  # no joint points, no forecasts: the build would fail the same way
+        else:
+            for k, (fit, points, kman) in held.items():
+                forecast(k, kman, fit, points)
+        held.clear()
+
+    if joint:
+        sampled(spec.nominal, nominal_man, nominal)
+    else:
+        forecast(spec.nominal, nominal_man, nominal)
+    rows: dict = {}
+    # The sample first, so that the points are chosen before the other dispersions are read.
+    first = [d for d in sample if d != spec.nominal]
+    for d in first + [d for d in spec.ids[1:] if d not in set(first)]:
         try:
             dman = man.for_dispersion(d)
             prepared = load_models(dman)
         except (LsqiError, OSError) as e:
             view.failed[d] = str(e)
+            if d in unread:
+                sampled(d)
             continue
-        view.dispersions.append(d)
+        f_rows, m_rows = [], []
         for nom, pm in zip(nominal, prepared, strict=True):
-            name = nom.spec.name
             rigid_n = np.isin(nom.modes.mode_ids, nom.info.get("rigid_modes", []))
             rigid_d = np.isin(pm.modes.mode_ids, pm.info.get("rigid_modes", []))
             tr = track_modes(nom.modes, pm.modes, rigid_n, rigid_d, cfg)
@@ -165,18 +198,23 @@ def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
             best = tr.mac.max(axis=1) if tr.mac.shape[1] else np.zeros(nom.modes.n_modes)
             for i, j, _ in tr.pairs:
                 f[i] = pm.modes.frequencies_hz[j]
-            rows[name][0].append(f)
-            rows[name][1].append(best)
+            f_rows.append(f)
+            m_rows.append(best)
             if tr.swapped:
                 ids = nom.modes.mode_ids
                 involved = sorted({int(ids[p[0]]) for s in tr.swapped for p in s})
-                view.swaps.append((d, name, involved))
-        try:
-            _forecast(view, dman, _model_inputs(dman, prepared), d, cfg)
-        except LsqiError:
-            pass
+                view.swaps.append((d, nom.spec.name, involved))
+        rows[d] = (f_rows, m_rows)
+        if d in unread:
+            sampled(d, dman, prepared)
+        else:
+            forecast(d, dman, prepared)
+    view.dispersions = [d for d in spec.ids[1:] if d in rows]
+    view.swaps.sort(key=lambda sw: spec.ids.index(sw[0]))  # in the manifest's order
     k = {name: ids.size for name, ids in view.mode_ids.items()}
-    for name, (f, m) in rows.items():
+    for j, (name, _) in enumerate(view.models):
+        f = [rows[d][0][j] for d in view.dispersions]
+        m = [rows[d][1][j] for d in view.dispersions]
         view.frequency_hz[name] = np.array(f).reshape(-1, k[name])
         view.mac[name] = np.array(m).reshape(-1, k[name])
     return view
@@ -256,8 +294,6 @@ def report_dispersions(view: DispersionView, out: Collector, cfg: CheckConfig, f
             parts.append(
                 f"LSQI residual up to {w['residual']:.3g} (dispersion {w['residual_dispersion']})"
             )
-        if view.basis:
-            parts.append(view.basis)
         out.add(
             "MD006-energy",
             f"over {w['n']} dispersion(s): " + "; ".join(parts),

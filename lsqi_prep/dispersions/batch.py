@@ -97,72 +97,26 @@ def joint_gridpoints(man: Manifest, engine, settings: Settings):
         how = "explicit" if not auto else "each"
         return None, {"selection": how, "method": man.gridpoints.method}, {}
 
-    # Only a joint selection needs these (and scipy with them): a set with the manifest's
-    # points has the coordinator import none of the build.
-    from ..gridpoints.plan import Group, gridpoint_groups, pick_group
-    from ..segments import plan_segments, segment_of
+    # Only a joint selection needs this (and scipy with it): a set with the manifest's points
+    # has the coordinator import none of the build.
+    from ..gridpoints.plan import choose_jointly
 
     sample = spec.selection_sample()
     tasks = [DispersionTask(man, d, "", None, "", settings) for d in sample]
-    prepared, points, failures = {}, {}, {}
+    read, failures = {}, {}
     decks: dict = {}
     for task, res in engine.map(selection_models, tasks, lost=_lost_message):
         if isinstance(res, str):
             failures[task.dispersion] = f"cannot be read for the gridpoint selection: {res}"
         else:
-            prepared[task.dispersion] = [_shared_deck(pm, decks) for pm in res[0]]
-            points[task.dispersion] = res[1]
-    over = [d for d in sample if d in prepared]
-    if not over:
+            read[task.dispersion] = ([_shared_deck(pm, decks) for pm in res[0]], res[1])
+    if not read:
         raise SelectionError(
             "gridpoints: no dispersion of the selection sample could be read: "
             + "; ".join(f"{d}: {m}" for d, m in failures.items())
         )
-    segments = plan_segments(man, points[over[0]])
-    del points
-    models = [
-        dataclasses.replace(pm, spec=dataclasses.replace(pm.spec, name=f"{d}/{pm.spec.name}"))
-        for d in over
-        for pm in prepared[d]
-    ]
-    del prepared
-    points, notes, cond, groups = {}, {}, {}, []
-    for g in gridpoint_groups(man, segments):
-        if g.spec.method != "auto":
-            continue
-        joint = Group(
-            g.name,
-            tuple(f"{d}/{m}" for d in over for m in g.models),
-            g.spec,
-            g.event,
-            tuple(f"{d}/{m}" for d in over for m in g.sources),
-        )
-        pick = pick_group(man, models, joint)
-        n = pick.notes()
-        cond.update(n.pop("gridpoint_cond"))
-        n["gridpoint_joint_over"] = over
-        ids = [int(p) for p in pick.result.point_ids]
-        for m in g.models:
-            points[m] = ids
-            notes[m] = {**n, "segment": segment_of(segments, m).name}
-        groups.append(
-            {
-                "name": g.name,
-                "models": list(g.models),
-                "ids": ids,
-                "worst_cond": n["gridpoint_worst_cond"],
-            }
-        )
-    figures = {
-        "selection": "joint",
-        "method": "auto",
-        "over": over,
-        "ids": list(dict.fromkeys(p for g in groups for p in g["ids"])),
-        "worst_cond": max(g["worst_cond"] for g in groups),
-        "cond": cond,
-        "groups": groups,
-    }
-    return (points, notes), figures, failures
+    chosen, figures = choose_jointly(man, {d: read[d] for d in sample if d in read})
+    return chosen, figures, failures
 
 
 def _shared_deck(pm, decks: dict):

@@ -53,7 +53,7 @@ import numpy as np
 from ..errors import ManifestError, SelectionError, listed
 from ..geometry import positions
 from ..prepare import model_dofs
-from ..segments import Segment, segment_of
+from ..segments import Segment, plan_segments, segment_of
 from .baselines import RandomBaseline
 from .candidates import CandidateSet, build_candidates
 from .quality import candidate_blocks
@@ -542,6 +542,71 @@ def pick_group(man, prepared, group: Group) -> GroupPick:
             "(modes: {observed: 0.1})"
         )
     return GroupPick(group, res, cands, blocks, tuple(ms.n_modes for ms in modesets), geo)
+
+
+def choose_jointly(man, read: dict) -> tuple[tuple[dict, dict], dict]:
+    """One set of gridpoints per group for every dispersion of a set (``dispersions.gridpoints:
+    joint``), chosen over the dispersions read.
+
+    Parameters
+    ----------
+    man : Manifest
+        The dispersed manifest.
+    read : dict
+        Dispersion id -> ``(models, points)``: its models in flight order (only the rows a
+        selection can use are needed, :func:`lsqi_prep.load.fit_rows`) and each model's point
+        ids at the pool (what the segments are planned from), in the order of the sample.
+
+    Returns
+    -------
+    (points, notes), figures
+        ``points`` and ``notes`` by model name for the automatic groups (what
+        :func:`plan_fit` takes as ``given``); ``figures`` for ``index.json`` and provenance.
+    """
+    over = list(read)
+    segments = plan_segments(man, read[over[0]][1])
+    models = [
+        dataclasses.replace(pm, spec=dataclasses.replace(pm.spec, name=f"{d}/{pm.spec.name}"))
+        for d in over
+        for pm in read[d][0]
+    ]
+    points, notes, cond, groups = {}, {}, {}, []
+    for g in gridpoint_groups(man, segments):
+        if g.spec.method != "auto":
+            continue
+        joint = Group(
+            g.name,
+            tuple(f"{d}/{m}" for d in over for m in g.models),
+            g.spec,
+            g.event,
+            tuple(f"{d}/{m}" for d in over for m in g.sources),
+        )
+        pick = pick_group(man, models, joint)
+        n = pick.notes()
+        cond.update(n.pop("gridpoint_cond"))
+        n["gridpoint_joint_over"] = over
+        ids = [int(p) for p in pick.result.point_ids]
+        for m in g.models:
+            points[m] = ids
+            notes[m] = {**n, "segment": segment_of(segments, m).name}
+        groups.append(
+            {
+                "name": g.name,
+                "models": list(g.models),
+                "ids": ids,
+                "worst_cond": n["gridpoint_worst_cond"],
+            }
+        )
+    figures = {
+        "selection": "joint",
+        "method": "auto",
+        "over": over,
+        "ids": list(dict.fromkeys(p for g in groups for p in g["ids"])),
+        "worst_cond": max(g["worst_cond"] for g in groups),
+        "cond": cond,
+        "groups": groups,
+    }
+    return (points, notes), figures
 
 
 def pick_for_manifest(man, prepared, segments) -> ManifestPick:
