@@ -194,18 +194,22 @@ class SecularProblem:
         if phi <= a2:
             return np.divide(beta, self._c, out=out), 0.0, 0, 1
 
+        sqrt = math.sqrt
         # phi(mu) <= ||p||^2 / mu^2, so the root lies below this.
-        hi = math.sqrt(pp) / alpha
+        hi = sqrt(pp) / alpha
         lo = 0.0
         mu = 0.0
         it = 0
         poles = self._r  # gamma^2: D = gamma^2 + mu
+        ulps = _ULPS * _EPS
+        tol = RTOL * alpha
+        root = sqrt(phi)
         while True:
             # Newton on psi: mu += phi (sqrt(phi)/alpha - 1) / (-phi'/2).
-            new = mu + phi * (math.sqrt(phi) / alpha - 1.0) / d
+            new = mu + phi * (root / alpha - 1.0) / d
             if not lo < new < hi:
-                new = max(math.sqrt(lo * hi), lo + 0.01 * (hi - lo))
-            if abs(new - mu) <= _ULPS * _EPS * new:
+                new = max(sqrt(lo * hi), lo + 0.01 * (hi - lo))
+            if abs(new - mu) <= ulps * new:
                 mu = new
                 break
             mu = new
@@ -218,13 +222,14 @@ class SecularProblem:
                 phi += qq
                 d += qq / e
             it += 1
-            if abs(math.sqrt(phi) - alpha) <= RTOL * alpha:
+            root = sqrt(phi)
+            if abs(root - alpha) <= tol:
                 break
             if phi > a2:
                 lo = mu
             else:
                 hi = mu
-            if hi - lo <= _ULPS * _EPS * hi:
+            if hi - lo <= ulps * hi:
                 break
             if it >= MAX_ITERATIONS:
                 raise NumericalError(

@@ -254,16 +254,18 @@ class Transition:
             ("b1", W_A, 1),
         ]
         if method == "lsqi":
+            starts = {}
             for fit, problem, W, half in (
                 ("d", self._disp, self.W_displacement, 0),
                 ("v", self._vel, self.W_velocity, 1),
             ):
                 n = problem.n_elastic
                 start = problem.start_rows(W)
-                blocks += [
-                    (f"{name}_{fit}", start[i * n : (i + 1) * n], half)
-                    for i, name in enumerate(("phi", "d", "p"))
-                ]
+                for i, name in enumerate(("phi", "d", "p")):
+                    starts[f"{name}_{fit}"] = (start[i * n : (i + 1) * n], half)
+            # Both fits' p blocks side by side, for one conversion to Python floats.
+            order = ("phi_d", "d_d", "phi_v", "d_v", "p_d", "p_v")
+            blocks += [(name, *starts[name]) for name in order]
         squared = len(blocks)
         if method == "lsqi":
             blocks += [("beta_d", self.W_displacement, 0), ("beta_v", self.W_velocity, 1)]
@@ -275,15 +277,17 @@ class Transition:
         self._squared = o[squared]
         self._sums = _segment_sums(np.diff(o[: squared + 1]))
         if method == "lsqi":
-            # Where each fit's (phi(0), d(0), pp) begin in the sums, p and beta in the product.
-            self._starts = (at["phi_d"], at["phi_v"])
-            self._p = (rows["p_d"], rows["p_v"])
+            # Where each fit's phi(0), d(0) and pp are in the sums, p of both fits and each
+            # fit's beta in the product.
+            self._starts = tuple(tuple(at[f"{n}_{f}"] for n in ("phi", "d", "p")) for f in "dv")
+            self._p = (slice(o[at["p_d"]], o[at["p_v"] + 1]), self._disp.n_elastic)
             self._beta = (rows["beta_d"], rows["beta_v"])
             Xd, Xv = d["X"], v["X"]
         else:
             if method == "pinv":
                 self._pinv = (rows["x"], rows["xd"])
             Xd = Xv = np.eye(kt)
+        self._fits = np.zeros(2 * kt)  # v = [y; yd; eta; eta_dot] starts as these and the state
         self._G = _diagnostics_matrix(R_A, W_A, target.omega, Xd, Xv)
         self._G_state = self._G[: 2 * kt]
         self._G_sums = _segment_sums([kt, kt, kt, kt])
@@ -323,20 +327,24 @@ class Transition:
             A state of the wrong length or with non-finite values (naming the entry).
         """
         k, kt = self._k, self._kt
-        # v = [y; yd; eta; eta_dot], the second product's operand; u = [eta; eta_dot] the
-        # first's (see the class notes).
-        v = np.empty(2 * (kt + k))
-        u = v[2 * kt :]
         try:
             if len(eta) != k or len(eta_dot) != k:
                 raise ValueError
-            u[:k] = eta
-            u[k:] = eta_dot
+            # v = [y; yd; eta; eta_dot], the second product's operand (see the class notes).
+            v = np.concatenate((self._fits, eta, eta_dot), dtype=np.float64, casting="same_kind")
         except (TypeError, ValueError):
+            shapes = np.shape(eta), np.shape(eta_dot)
+            if shapes == ((k,), (k,)):
+                kinds = [np.asarray(x).dtype.name for x in (eta, eta_dot)]
+                raise SelectionError(
+                    f"state: expected real numbers in eta and eta_dot, found {kinds[0]} and "
+                    f"{kinds[1]}"
+                ) from None
             raise SelectionError(
                 f"state: expected eta and eta_dot of length {k} (modes of {self.source.name!r}), "
-                f"found shapes {np.shape(eta)} and {np.shape(eta_dot)}"
+                f"found shapes {shapes[0]} and {shapes[1]}"
             ) from None
+        u = v[2 * kt :]
         # A state with a NaN, an infinity or entries near 1e154 (its square overflows) is
         # refused before the products, where an infinity times a zero would be NaN.
         if not math.isfinite(np.dot(u, u)):
@@ -350,15 +358,24 @@ class Transition:
         it_d = it_v = 0
         case_d = case_v = self.method
         if self._lsqi:
-            (bd, bv), (pd, pv), (sd, sv) = self._beta, self._p, self._starts
+            (bd, bv), (both, nd), (sd, sv) = self._beta, self._p, self._starts
+            p = z[both].tolist()
             _, mu_d, it_d, cd = self._disp.solve_from(
-                z[bd], math.sqrt(self._rho[0] * V0), z[pd].tolist(), *sums[sd : sd + 3], out=v[:kt]
+                z[bd],
+                math.sqrt(self._rho[0] * V0),
+                p[:nd],
+                sums[sd[0]],
+                sums[sd[1]],
+                sums[sd[2]],
+                out=v[:kt],
             )
             _, mu_v, it_v, cv = self._vel.solve_from(
                 z[bv],
                 math.sqrt(self._rho[1] * T0),
-                z[pv].tolist(),
-                *sums[sv : sv + 3],
+                p[nd:],
+                sums[sv[0]],
+                sums[sv[1]],
+                sums[sv[2]],
                 out=v[kt : 2 * kt],
             )
             case_d, case_v = CASES[cd], CASES[cv]

@@ -180,6 +180,8 @@ def test_stream_carries_each_line_and_reports_bad_lines_in_place(table):
         (1.0, r"found shapes \(\)"),
         ([[0.0]] * 10, r"found shapes \(10, 1\)"),
         ([0.0] * 9 + [float("nan")], r"eta\[9\] is nan"),
+        ([1j] * 10, r"expected real numbers in eta and eta_dot, found complex128 and float64"),
+        (["a"] * 10, r"expected real numbers in eta and eta_dot, found str32 and float64"),
     ],
 )
 def test_apply_refuses_states_of_the_wrong_shape_or_not_finite(table, eta, match):
