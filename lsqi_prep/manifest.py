@@ -293,6 +293,16 @@ class GridpointSpec:
         extra = IdSet(tuple(self.auto.load_path or ()) + tuple(self.auto.force))
         return self.points | extra
 
+    def chooses_jointly(self) -> bool:
+        """Whether a dispersed set's automatic gridpoints are chosen once, over the selection
+        sample, for every dispersion (``dispersions.gridpoints: joint`` with ``method: auto``
+        somewhere); False for a manifest without dispersions."""
+        return (
+            self.dispersions is not None
+            and self.dispersions.gridpoints == "joint"
+            and any(g.method == "auto" for g in self.gridpoint_specs())
+        )
+
     def reader_filter(self) -> list[int] | None:
         """The points worth reading (a reader's ``points=``), or None for every point."""
         pool = self.pool()
@@ -472,6 +482,16 @@ class Manifest:
         specs = [self.gridpoints]
         specs += [s.gridpoints for s in self.segments if s.gridpoints is not None]
         return tuple(specs)
+
+    def chooses_jointly(self) -> bool:
+        """Whether a dispersed set's automatic gridpoints are chosen once, over the selection
+        sample, for every dispersion (``dispersions.gridpoints: joint`` with ``method: auto``
+        somewhere); False for a manifest without dispersions."""
+        return (
+            self.dispersions is not None
+            and self.dispersions.gridpoints == "joint"
+            and any(g.method == "auto" for g in self.gridpoint_specs())
+        )
 
     def reader_filter(self) -> list[int] | None:
         """The points worth reading for any model (a reader's ``points=``), None for all."""

@@ -205,11 +205,12 @@ class Transition:
     Notes
     -----
     :meth:`apply` is two matrix-vector products and the root-finds.  The first product, of
-    ``u = [eta; eta_dot]``, gives (in this order) ``omega_src o eta`` and ``eta_dot``, whose
-    squared norms are ``V0`` and ``T0``; for ``lsqi`` the blocks of
-    :meth:`~lsqi_prep.lsqi.SecularProblem.start_rows` of both fits, whose squared norms start
-    the root-finds; then ``beta`` of both fits (``lsqi``) or the new state (``pinv``).  The
-    second, of ``[y; yd; u]``, gives the new state and its diagnostics
+    ``u = [eta; eta_dot]``, gives blocks whose squared norms are wanted: ``omega_src o eta``
+    and ``eta_dot`` (``V0``, ``T0``), the parts of the fit residuals and right-hand sides in the
+    state alone (:func:`_fit_factor`) and, for ``lsqi``, the blocks of
+    :meth:`~lsqi_prep.lsqi.SecularProblem.start_rows` of both fits that start the root-finds;
+    then ``beta`` of both fits (``lsqi``) or the new state (``pinv``).  The second, of
+    ``[y; yd; u]``, gives the new state and the rest of its diagnostics
     (:func:`_diagnostics_matrix`).
     """
 
@@ -241,10 +242,10 @@ class Transition:
         k, kt = source.n_modes, target.n_modes
         self._k, self._kt = k, kt
         R_A, W_A, R_N = _fit_factor(target.shapes, self.S)
-        # The blocks of the first product, by name.  Those before `linear` are wanted as
+        # The blocks of the first product, by name.  The first `squared` of them are wanted as
         # squared norms: V0, T0, the parts of the fit residuals (n) and right-hand sides (b) in
         # the state alone (_fit_factor), and for lsqi the three sums that start each
-        # root-find (start_rows; the third block, p, is wanted itself too).
+        # root-find (start_rows; the p blocks are wanted themselves too).
         blocks = [
             ("V0", np.diag(source.omega), 0),
             ("T0", np.eye(k), 1),

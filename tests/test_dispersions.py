@@ -514,6 +514,25 @@ def test_check_view_forecasts_at_the_points_a_build_chooses_jointly(sample, tmp_
     assert [f.code for f in each.findings].count("MD006-energy") == len(TIMES) - 1
 
 
+def test_check_view_forecasts_nothing_when_the_joint_points_cannot_be_chosen(
+    sample, tmp_path, monkeypatch
+):
+    # A build of such a set fails at the selection: no dispersion gets a forecast at points of
+    # its own instead.
+    from lsqi_prep.check import dispersions as view_module
+    from lsqi_prep.errors import SelectionError
+
+    def refuse(man, read):
+        raise SelectionError("gridpoints: no selection")
+
+    monkeypatch.setattr(view_module, "choose_jointly", refuse)
+    # A sample of one: dispersions 2 and 3 are read after the choice failed.
+    report = run_checks(manifest=_auto(sample, tmp_path, "sample: 1, "))
+    assert report.dispersions.forecasts == {} and report.dispersions.gridpoints is None
+    assert "MD006-energy" not in [f.code for f in report.findings]
+    assert report.dispersions.dispersions == [1, 2, 3]  # the rest of the view is there
+
+
 def test_check_view_finds_a_swap_and_a_broken_dispersion(sample, tmp_path):
     work = tmp_path / "set"
     shutil.copytree(sample, work)

@@ -140,7 +140,7 @@ def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
         {pm.spec.name: pm.modes.mode_ids for pm in nominal},
         {pm.spec.name: pm.modes.frequencies_hz for pm in nominal},
     )
-    joint = spec.gridpoints == "joint" and any(g.method == "auto" for g in man.gridpoint_specs())
+    joint = man.chooses_jointly()
     sample = spec.selection_sample() if joint else ()
     # A joint selection's sample as it is read: dispersion -> (its fit rows, its points at the
     # pool, its manifest), kept until every dispersion of the sample has been tried.
@@ -149,6 +149,8 @@ def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
     given = None
 
     def forecast(d, dman, prepared, points=None) -> None:
+        if joint and given is None:
+            return  # the joint points could not be chosen: a build of the set fails the same way
         try:
             _forecast(view, dman, _model_inputs(dman, prepared, given, points), d, cfg)
         except LsqiError:
@@ -167,10 +169,9 @@ def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
         try:
             given, view.gridpoints = choose_jointly(man, {k: v[:2] for k, v in held.items()})
         except LsqiError:
-            pass  # no joint points, no forecasts: the build would fail the same way
-        else:
-            for k, (fit, points, kman) in held.items():
-                forecast(k, kman, fit, points)
+            pass  # no joint points, so no forecasts (see forecast)
+        for k, (fit, points, kman) in held.items():
+            forecast(k, kman, fit, points)
         held.clear()
 
     if joint:
@@ -180,7 +181,8 @@ def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
     rows: dict = {}
     # The sample first, so that the points are chosen before the other dispersions are read.
     first = [d for d in sample if d != spec.nominal]
-    for d in first + [d for d in spec.ids[1:] if d not in set(first)]:
+    early = set(first)
+    for d in first + [d for d in spec.ids[1:] if d not in early]:
         try:
             dman = man.for_dispersion(d)
             prepared = load_models(dman)

@@ -6,5 +6,7 @@
 - :mod:`.worker`: what a worker needs before its first task (imported where workers start)
 - :mod:`.heap`: the C heap a task runs with on workers tuned to hand memory back at once
 - :mod:`.batch`: the coordinator (joint gridpoints, the tasks, the index)
-- :mod:`.view`: the check's dispersion view (spread, swaps, outliers across dispersions)
+
+The check's dispersion view (spread, swaps and outliers across dispersions) is
+:mod:`lsqi_prep.check.dispersions`.
 """

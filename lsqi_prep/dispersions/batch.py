@@ -92,9 +92,9 @@ def joint_gridpoints(man: Manifest, engine, settings: Settings):
     to the message.
     """
     spec = man.dispersions
-    auto = any(g.method == "auto" for g in man.gridpoint_specs())
-    if not auto or spec.gridpoints == "each":
-        how = "explicit" if not auto else "each"
+    if not man.chooses_jointly():
+        auto = any(g.method == "auto" for g in man.gridpoint_specs())
+        how = "each" if auto else "explicit"
         return None, {"selection": how, "method": man.gridpoints.method}, {}
 
     # Only a joint selection needs this (and scipy with it): a set with the manifest's points

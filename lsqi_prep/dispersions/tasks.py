@@ -13,7 +13,7 @@ the C heap keeping what it frees (:mod:`.heap`: Dask's workers are started with 
 hand every large block back at once, which cost a task a third of its time).
 
 The coordinator imports this module to name the task functions and make the tasks; the build's
-own modules (numpy's linear algebra, scipy, h5py) are imported by the functions that run on the
+own modules (numpy's linear algebra, h5py) are imported by the functions that run on the
 workers, where :mod:`.worker` has them ready, so a coordinator with nothing to choose never
 imports them and leaves both cores to the workers.
 """
