@@ -30,8 +30,12 @@ medians.  Beside the engines, the same work split into two independent ``--jobs 
 (the first and the second half of the dispersions) run at the same time gives what two cores
 of this machine deliver on this work with no coordination at all: the ceiling any two-worker
 engine can reach here (two processes of this kind share memory bandwidth and caches, and a
-virtual machine's cores may be shared with its neighbours).  Set ``LSQI_BENCH_QUICK=1`` for a
-20-model set run once.
+virtual machine's cores may be shared with its neighbours).  The 1-worker command over one
+dispersion, in the same turns, gives the part of a command that no engine spreads over workers
+(interpreter start, imports, the manifest, the first use of the build, the index: the
+one-dispersion command less one dispersion's share of the whole set's), and with it the bound
+a two-worker command has with that fixed cost even on a machine whose two cores never slow
+each other (Amdahl's law).  Set ``LSQI_BENCH_QUICK=1`` for a 20-model set run once.
 """
 
 from __future__ import annotations
@@ -63,8 +67,9 @@ FIT_EVERY = 10
 REPEAT = 1 if QUICK else 3
 
 #: The command, with its peak resident memory and its own CPU seconds (every thread of it, not
-#: its workers) written to the file named in LSQI_BENCH_PEAK as it exits (the ``lsqi-prep``
-#: script does no more than the last two lines).
+#: its workers) written to the file named in LSQI_BENCH_PEAK as it exits.  It runs the installed
+#: ``lsqi-prep`` script itself as ``__main__``, so that the pool's workers start as a user's do
+#: (each imports the script, and with it the command line, before its first task).
 _RUNNER = """
 import atexit, os, sys
 
@@ -79,9 +84,9 @@ def _peak():
         f.write(f"{kb / 1024} {t.user + t.system}")
 
 atexit.register(_peak)
-from lsqi_prep.cli import main
-sys.argv[0] = "lsqi-prep"
-main()
+import runpy
+sys.argv[0] = os.environ["LSQI_BENCH_SCRIPT"]
+runpy.run_path(sys.argv[0], run_name="__main__")
 """
 
 
@@ -135,7 +140,12 @@ def generate(folder: Path) -> dict[str, Path]:
 
     key = f"{FLIGHT_TIMES}x{DISPERSIONS}x{GRIDS}x{MODES}-2"
     half = DISPERSIONS // 2
-    spans = {"all": (0, DISPERSIONS - 1), "half": (0, half - 1), "rest": (half, DISPERSIONS - 1)}
+    spans = {
+        "all": (0, DISPERSIONS - 1),
+        "half": (0, half - 1),
+        "rest": (half, DISPERSIONS - 1),
+        "one": (0, 0),
+    }
     manifests = {
         (kind, part): folder / f"{kind}-{part}.yaml"
         for kind in ("fixed", "joint")
@@ -171,7 +181,12 @@ def _start(manifest: Path, out: Path, *engine: str):
         shutil.rmtree(out)
     peak = out.parent / f"{out.name}.peak"
     # A fixed table time, so the engines' tables can be compared byte for byte.
-    env = {**os.environ, "SOURCE_DATE_EPOCH": "1704067200", "LSQI_BENCH_PEAK": str(peak)}
+    env = {
+        **os.environ,
+        "SOURCE_DATE_EPOCH": "1704067200",
+        "LSQI_BENCH_PEAK": str(peak),
+        "LSQI_BENCH_SCRIPT": str(Path(sys.executable).parent / "lsqi-prep"),
+    }
     cmd = [sys.executable, "-c", _RUNNER, "build", str(manifest), "-o", str(out), "--quiet"]
     p = subprocess.Popen(
         [*cmd, *engine], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
@@ -316,7 +331,12 @@ def run() -> dict:
     n = FLIGHT_TIMES * DISPERSIONS
     reads = []  # per round: the median reader time of a model
     figures = {"models": n, "grids": GRIDS, "modes": MODES}
-    size = sum(p.stat().st_size for p in fixed.parent.rglob("*.f06")) / n / 1e6
+    sources = [
+        fixed.parent / f"d{d:03d}" / f"t{10 * ti:03d}.f06"
+        for ti in range(FLIGHT_TIMES)
+        for d in range(DISPERSIONS)
+    ]
+    size = sum(p.stat().st_size for p in sources) / n / 1e6
     figures["f06 MB per model"] = size
     figures["load average before"] = os.getloadavg()[0]
     samples: dict[str, list] = {}
@@ -326,6 +346,9 @@ def run() -> dict:
         commands = {
             "1 worker": lambda: _command(fixed, tmp / "serial", "--jobs", "1"),
             "2 workers": lambda: _command(fixed, tmp / "pool", "--jobs", "2"),
+            "1 worker, one dispersion": lambda: _command(
+                manifests["fixed", "one"], tmp / "one", "--jobs", "1"
+            ),
             "two 1-worker commands on halves at once": lambda: _halves_at_once(
                 manifests["fixed", "half"], manifests["fixed", "rest"], tmp / "halves"
             ),
@@ -364,6 +387,8 @@ def run() -> dict:
         }
     figures["runs of each command (medians below)"] = REPEAT
     for name, r in runs.items():
+        if name == "1 worker, one dispersion":
+            continue  # not the whole set: only its fixed cost is used, below
         figures[f"{name}: models/s"] = n / r["seconds"]
         if r["rss_MiB"] == r["rss_MiB"]:
             figures[f"{name}: coordinator peak RSS MiB"] = r["rss_MiB"]
@@ -383,6 +408,26 @@ def run() -> dict:
     figures["2 workers / two halves at once (the pool's own efficiency)"] = (
         ceiling["seconds"] / two["seconds"]
     )
+    # What no engine spreads over workers: the 1-worker command's time less its dispersions'
+    # share (interpreter, imports, the manifest, each process's first use of the build, the
+    # index), from the one-dispersion and the whole-set commands of this run.
+    single = runs["1 worker, one dispersion"]["seconds"]
+    each = (one["seconds"] - single) / (DISPERSIONS - 1)
+    start = single - each
+    figures[
+        "1 worker: start-up and other fixed cost, s (one-dispersion command less its share)"
+    ] = start
+    figures["  per dispersion, s"] = each
+    figures["bound for 2 workers with that fixed cost and perfect scaling (Amdahl)"] = one[
+        "seconds"
+    ] / (start + (one["seconds"] - start) / 2)
+    # Two workers each keep their own digest thread busy beside their parsing: the second core
+    # the 1-worker command borrows is not free for them (an estimate: the command's CPU over
+    # wall includes its single-threaded start-up).
+    busy = one["cpu_s"] / one["seconds"]
+    figures["  and with the 1-worker command's own second-core use (its cores busy, above)"] = one[
+        "seconds"
+    ] / (start + busy * (one["seconds"] - start) / 2)
     if "dask 2 workers" in runs:
         figures["dask / process pool (aim >= 0.85)"] = (
             two["seconds"] / runs["dask 2 workers"]["seconds"]
