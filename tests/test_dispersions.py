@@ -609,3 +609,120 @@ def test_cli_a_dispersed_manifest_that_is_not_valid_is_refused_with_its_workers_
     one.write_text("# dispersions: none here\n" + text)
     r = CliRunner().invoke(main, ["build", str(one), "-o", str(tmp_path / "t.h5")])
     assert r.exit_code == 0, r.output
+
+
+def _recorder():
+    calls = []
+    return calls, lambda i, n, what, stage: calls.append((stage, i, n, what))
+
+
+def test_progress_of_a_joint_build_by_stage(sample, tmp_path):
+    """The sample's reading, the choice (before and after) and the build, in that order, each
+    counted to its end."""
+    (tmp_path / "set").mkdir()
+    shutil.copytree(sample, tmp_path / "set", dirs_exist_ok=True)
+    (tmp_path / "set" / "d002" / "t075.f06").write_text("not an f06\n")
+    man = load_manifest(_auto(tmp_path / "set", tmp_path, ""))
+    calls, progress = _recorder()
+    build_set(man, tmp_path / "out", SerialEngine(), progress=progress, settings=SETTINGS)
+    stages = [c[0] for c in calls]
+    assert stages == ["sample"] * 4 + ["choose"] * 2 + ["build"] * 3
+    assert [c[1:3] for c in calls if c[0] == "sample"] == [(i, 4) for i in range(1, 5)]
+    assert calls[2][3] == "dispersion 2: failed" and calls[1][3] == "dispersion 1: read"
+    assert calls[4][1:3] == (0, 1) and "over 12 models of 3 dispersions" in calls[4][3]
+    assert calls[5][1:3] == (1, 1) and calls[5][3].startswith("gridpoints: chosen in ")
+    # The dispersion that failed in the sample is done before the build starts.
+    assert [c[1:3] for c in calls if c[0] == "build"] == [(2, 4), (3, 4), (4, 4)]
+
+
+def test_progress_of_the_check_view(sample, tmp_path):
+    calls, progress = _recorder()
+    run_checks(manifest=sample / "manifest.yaml", progress=progress)
+    assert [c[:3] for c in calls] == [("check", i, 4) for i in range(1, 5)]
+    calls, progress = _recorder()
+    run_checks(manifest=_auto(sample, tmp_path, ""), progress=progress)
+    assert [c[0] for c in calls] == ["check"] * 4 + ["choose"] * 2
+
+
+class _Clock:
+    def __init__(self):
+        self.now = 100.0
+
+    def __call__(self):
+        return self.now
+
+
+def test_set_progress_lines(monkeypatch, capsys):
+    """Plain lines: one at each stage's end (and every ``every`` seconds), the choice's two
+    lines; each stage's rate counts from the end of the one before."""
+    from lsqi_prep.cli import _common
+
+    clock = _Clock()
+    monkeypatch.setattr(_common.time, "monotonic", clock)
+    report = _common.set_progress(False, every=10.0)
+    clock.now += 1.0
+    report(1, 2, "dispersion 0: read", "check")
+    clock.now += 1.0
+    report(2, 2, "dispersion 1: failed", "check")
+    report(0, 1, "gridpoints: choosing", "choose")
+    clock.now += 30.0
+    report(1, 1, "gridpoints: chosen in 30.0 s", "choose")
+    clock.now += 1.0
+    report(1, 4, "dispersion 0: ok", "build")
+    clock.now += 10.0
+    report(2, 4, "dispersion 1: ok", "build")  # 11 s after the stage began: a line
+    clock.now += 1.0
+    report(3, 4, "dispersion 2: ok", "build")  # 1 s after the last line: none
+    clock.now += 4.0
+    report(4, 4, "dispersion 3: failed", "build")
+    assert capsys.readouterr().err.splitlines() == [
+        "check: 2/2 dispersions read, 1 failed, 1.00/s, 0 s left (2.0 s)",
+        "gridpoints: choosing",
+        "gridpoints: chosen in 30.0 s",
+        "build: 2/4 dispersions, 0 failed, 0.18/s, 11 s left (11.0 s)",
+        "build: 4/4 dispersions, 1 failed, 0.25/s, 0 s left (16.0 s)",
+    ]
+
+
+def test_set_progress_leaves_a_choice_out_of_the_stage_it_interrupts(monkeypatch, capsys):
+    from lsqi_prep.cli import _common
+
+    clock = _Clock()
+    monkeypatch.setattr(_common.time, "monotonic", clock)
+    report = _common.set_progress(False, every=1e9)
+    clock.now += 1.0
+    report(1, 2, "dispersion 0: read", "check")
+    report(0, 1, "gridpoints: choosing", "choose")
+    clock.now += 30.0
+    report(1, 1, "gridpoints: chosen", "choose")
+    clock.now += 1.0
+    report(2, 2, "dispersion 1: read", "check")
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "check: 2/2 dispersions read, 0 failed, 1.00/s, 0 s left (2.0 s)"
+    )
+
+
+def test_set_progress_bar_ends_its_line_before_the_choice(monkeypatch, capsys):
+    from lsqi_prep.cli import _common
+
+    clock = _Clock()
+    monkeypatch.setattr(_common.time, "monotonic", clock)
+    report = _common.set_progress(True)
+    clock.now += 2.0
+    report(1, 2, "dispersion 0: read", "sample")
+    report(0, 1, "gridpoints: choosing", "choose")
+    # (click leaves the terminal's erase-to-end code out when stderr is not a terminal)
+    assert capsys.readouterr().err == (
+        "\rgridpoint sample: [###############---------------] 1/2 dispersions read, 0 failed, "
+        "0.50/s, 2 s left\ngridpoints: choosing\n"
+    )
+
+
+def test_cli_check_progress_only_when_asked_or_on_a_terminal(sample):
+    m = str(sample / "manifest.yaml")
+    quiet = CliRunner().invoke(main, ["check", "--manifest", m, "--json"])
+    assert "dispersions read" not in quiet.stderr
+    json.loads(quiet.stdout)
+    shown = CliRunner().invoke(main, ["check", "--manifest", m, "--json", "--progress"])
+    assert "check: 4/4 dispersions read, 0 failed" in shown.stderr
+    assert json.loads(shown.stdout) == json.loads(quiet.stdout)

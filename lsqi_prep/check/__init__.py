@@ -108,6 +108,7 @@ def run_checks(
     *,
     manifest: PathLike | None = None,
     config: PathLike | CheckConfig | None = None,
+    progress=None,
 ) -> CheckReport:
     """Check mode-set files, tables and (with a manifest) a model set.
 
@@ -119,6 +120,10 @@ def run_checks(
         A build manifest: its models are checked as a model set (and their sources as files).
     config : path or CheckConfig, optional
         Thresholds (default ``schemas/check-config.yaml``).
+    progress : callable, optional
+        ``progress(done, total, what, stage)`` as a dispersed manifest's dispersions are read
+        (stage ``"check"``) and around a joint gridpoint choice (``"choose"``), as
+        :data:`lsqi_prep.dispersions.batch.Progress`.
 
     Returns
     -------
@@ -153,7 +158,7 @@ def run_checks(
             _check_manifest(man.for_dispersion(man.dispersions.nominal), out, cfg)
         except LsqiError:
             pass  # the dispersion view reports the nominal as failed
-        view = dispersion_view(man, cfg)
+        view = dispersion_view(man, cfg, progress)
         report_dispersions(view, out, cfg, str(man.path))
     elif man is not None:
         _check_manifest(man, out, cfg)

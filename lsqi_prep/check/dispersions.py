@@ -26,6 +26,7 @@ made then, and every later dispersion's at those points.
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 
@@ -124,17 +125,30 @@ def _forecast(view: DispersionView, man: Manifest, inputs: dict, d, cfg: CheckCo
         worst["n"] = worst.get("n", 0) + 1
 
 
-def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
+def dispersion_view(man: Manifest, cfg: CheckConfig, progress=None) -> DispersionView | None:
     """Compare every dispersion of ``man`` with its nominal (None when the nominal itself
-    cannot be read: ``failed`` then says why, through :func:`report_dispersions`)."""
+    cannot be read: ``failed`` then says why, through :func:`report_dispersions`).
+
+    ``progress(done, total, what, stage)`` is called after each dispersion is read (stage
+    ``"check"``) and before and after a joint gridpoint choice (``"choose"``)."""
     spec = man.dispersions
+    count = [0]
+
+    def tried(d, ok: bool) -> None:
+        count[0] += 1
+        if progress is not None:
+            what = "read" if ok else "failed"
+            progress(count[0], len(spec.ids), f"dispersion {d}: {what}", "check")
+
     try:
         nominal_man = man.for_dispersion(spec.nominal)
         nominal = load_models(nominal_man)
     except (LsqiError, OSError) as e:
         view = DispersionView([], {}, {})
         view.failed[spec.nominal] = str(e)
+        tried(spec.nominal, False)
         return view
+    tried(spec.nominal, True)
     view = DispersionView(
         [(pm.spec.name, pm.spec.time) for pm in nominal],
         {pm.spec.name: pm.modes.mode_ids for pm in nominal},
@@ -166,10 +180,18 @@ def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
         unread.discard(d)
         if unread or not held:
             return
+        if progress is not None:
+            models = sum(len(v[0]) for v in held.values())
+            what = f"choosing jointly over {models} models of {len(held)} dispersions"
+            progress(0, 1, f"gridpoints: {what}", "choose")
+        t0 = time.perf_counter()
         try:
             given, view.gridpoints = choose_jointly(man, {k: v[:2] for k, v in held.items()})
         except LsqiError:
             pass  # no joint points, so no forecasts (see forecast)
+        if progress is not None:
+            done = "chosen" if given is not None else "not chosen"
+            progress(1, 1, f"gridpoints: {done} in {time.perf_counter() - t0:.1f} s", "choose")
         for k, (fit, points, kman) in held.items():
             forecast(k, kman, fit, points)
         held.clear()
@@ -188,9 +210,11 @@ def dispersion_view(man: Manifest, cfg: CheckConfig) -> DispersionView | None:
             prepared = load_models(dman)
         except (LsqiError, OSError) as e:
             view.failed[d] = str(e)
+            tried(d, False)
             if d in unread:
                 sampled(d)
             continue
+        tried(d, True)
         f_rows, m_rows = [], []
         for nom, pm in zip(nominal, prepared, strict=True):
             rigid_n = np.isin(nom.modes.mode_ids, nom.info.get("rigid_modes", []))

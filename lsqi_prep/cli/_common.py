@@ -1,5 +1,5 @@
 """What every ``lsqi-prep`` command shares: exit codes, the mapping of errors to them, outputs
-that never overwrite inputs, and JSON that is always valid.
+that never overwrite inputs, JSON that is always valid, and progress on stderr.
 
 Library errors become a one-line message on stderr, never a traceback (set
 ``LSQI_PREP_DEBUG=1`` to see one for an internal error).
@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
+import time
 import warnings
 from collections.abc import Iterable
 from pathlib import Path
@@ -131,3 +132,69 @@ def dumps(doc, *, indent: bool = False) -> str:
     """
     option = orjson.OPT_SERIALIZE_NUMPY | (orjson.OPT_INDENT_2 if indent else 0)
     return orjson.dumps(doc, option=option).decode()
+
+
+# --------------------------------------------------------------------------- progress
+def progress_printer():
+    """``report(i, n, what)`` printing ``[i/n] what`` on one refreshed stderr line."""
+
+    def report(i, n, what):
+        click.echo(f"\r[{i}/{n}] {what}\033[K", err=True, nl=(i == n))
+
+    return report
+
+
+#: The stages of a dispersed set's progress (:data:`lsqi_prep.dispersions.batch.Progress`):
+#: how each is named on its line, and what its count says was done to a dispersion.
+_STAGES = {
+    "sample": ("gridpoint sample", " read"),
+    "build": ("build", ""),
+    "check": ("check", " read"),
+}
+
+
+def set_progress(terminal: bool, every: float = 10.0):
+    """Progress of a dispersed set on stderr, stage by stage (``report(done, total, what,
+    stage)``): a bar per stage on a terminal, else a plain line every ``every`` seconds and at
+    the end of each stage; the joint gridpoint choice as a line when it starts and ends.  A
+    stage's rate counts from the end of what came before it, and leaves out the time of a
+    choice that interrupts it."""
+    now = time.monotonic()
+    state = {"stage": None, "t0": now, "last": now, "failed": 0, "open": False}
+    mark = [now, now]  # when the last stage or choice ended; when the running choice began
+
+    def report(i, n, what, stage="build"):
+        now = time.monotonic()
+        if stage == "choose":
+            if state["open"]:  # a bar in the middle of its line
+                click.echo("", err=True)
+                state["open"] = False
+            click.echo(what, err=True)
+            if i == 0:
+                mark[1] = now
+            else:
+                state["t0"] += now - mark[1]
+                mark[0] = now
+            return
+        if stage != state["stage"]:
+            state.update(stage=stage, t0=mark[0], last=mark[0], failed=0)
+        state["failed"] += what.endswith(": failed")
+        elapsed = now - state["t0"]
+        rate = i / max(elapsed, 1e-9)
+        eta = (n - i) / rate if rate > 0 else 0.0
+        label, done = _STAGES.get(stage, (stage, ""))
+        tail = (
+            f"{i}/{n} dispersions{done}, {state['failed']} failed, {rate:.2f}/s, {eta:.0f} s left"
+        )
+        if terminal:
+            width = 30
+            bar = "#" * round(width * i / n) + "-" * (width - round(width * i / n))
+            click.echo(f"\r{label}: [{bar}] {tail}\033[K", err=True, nl=(i == n))
+            state["open"] = i != n
+        elif now - state["last"] >= every or i == n:
+            state["last"] = now
+            click.echo(f"{label}: {tail} ({elapsed:.1f} s)", err=True)
+        if i == n:
+            mark[0] = now
+
+    return report

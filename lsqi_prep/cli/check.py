@@ -9,7 +9,7 @@ import click
 from ..atomic import atomic_path, atomic_text
 from ..check import run_checks
 from ..manifest import load_manifest
-from ._common import guarded, refuse_overwriting_inputs
+from ._common import guarded, refuse_overwriting_inputs, set_progress
 
 
 @click.command()
@@ -40,10 +40,16 @@ from ._common import guarded, refuse_overwriting_inputs
     help="Dispersed manifest: a PNG of frequency against flight time per mode with the "
     "dispersion band and the mode swaps (needs matplotlib).",
 )
+@click.option(
+    "--progress/--no-progress",
+    default=None,
+    help="Dispersed manifest: progress on stderr as its dispersions are read (default: a bar "
+    "when stderr is a terminal, else none; --progress: plain periodic lines otherwise).",
+)
 @click.option("--strict", is_flag=True, help="Warnings fail the check too.")
 @click.option("--quiet", "-q", is_flag=True, help="Leave info findings out of the text report.")
 @guarded
-def check(files, manifest, config, as_json, junit, plot, strict, quiet):
+def check(files, manifest, config, as_json, junit, plot, progress, strict, quiet):
     """Check mode-set files, tables and model sets; never changes them.
 
     Exit status: 0 no errors, 1 errors found (or warnings, with --strict), 2 bad usage or
@@ -55,7 +61,11 @@ def check(files, manifest, config, as_json, junit, plot, strict, quiet):
     refuse_overwriting_inputs(plot, inputs + list(man.inputs() if man else ()), "--plot")
     if plot is not None and (man is None or man.dispersions is None):
         raise click.UsageError("--plot: only with a dispersed --manifest")
-    report = run_checks(files, manifest=man, config=config)
+    terminal = sys.stderr.isatty()
+    shown = None
+    if man is not None and man.dispersions is not None and (progress or terminal):
+        shown = set_progress(terminal) if progress is not False else None
+    report = run_checks(files, manifest=man, config=config, progress=shown)
     if plot is not None:
         from ..check.dispersion_plot import plot_dispersions
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import re
 import sys
-import time
 
 import click
 
@@ -21,8 +20,10 @@ from ._common import (
     EXIT_OK,
     dumps,
     guarded,
+    progress_printer,
     refuse_overwriting_inputs,
     refuse_stdout,
+    set_progress,
 )
 
 
@@ -58,39 +59,6 @@ def build_text(summary) -> str:
         lines.append(f"  transition {t[0]} -> {t[1]}  energy retention V {t[2]:g}, T {t[3]:g}")
     lines.extend(f"  warning: {w}" for w in summary.warnings)
     return "\n".join(lines)
-
-
-def progress_printer():
-    """``report(i, n, what)`` printing ``[i/n] what`` on one refreshed stderr line."""
-
-    def report(i, n, what):
-        click.echo(f"\r[{i}/{n}] {what}\033[K", err=True, nl=(i == n))
-
-    return report
-
-
-def set_progress(terminal: bool, every: float = 10.0):
-    """Progress of a dispersed build on stderr: a bar on a terminal, else a plain line every
-    ``every`` seconds (and at the end)."""
-    t0 = time.monotonic()
-    last = [t0]
-    failed = [0]
-
-    def report(i, n, what):
-        failed[0] += what.endswith(": failed")
-        now = time.monotonic()
-        rate = i / max(now - t0, 1e-9)
-        eta = (n - i) / rate if rate > 0 else 0.0
-        tail = f"{i}/{n} dispersions, {failed[0]} failed, {rate:.2f}/s, {eta:.0f} s left"
-        if terminal:
-            width = 30
-            bar = "#" * round(width * i / n) + "-" * (width - round(width * i / n))
-            click.echo(f"\r[{bar}] {tail}\033[K", err=True, nl=(i == n))
-        elif now - last[0] >= every or i == n:
-            last[0] = now
-            click.echo(f"build: {tail} ({now - t0:.1f} s)", err=True)
-
-    return report
 
 
 def set_text(summary) -> str:

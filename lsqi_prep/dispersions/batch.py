@@ -30,8 +30,12 @@ from .tasks import (
     selection_models,
 )
 
-#: ``progress(done, total, what)``: called after each dispersion.
-Progress = Callable[[int, int, str], None]
+#: ``progress(done, total, what, stage)``, called by stage of a set's work: ``"sample"`` after
+#: each dispersion of a joint gridpoint selection's sample is read, ``"choose"`` before
+#: (``done`` 0) and after (``done`` 1) the joint choice, with ``what`` saying what it does, and
+#: ``"build"`` after each dispersion is built or kept.  ``what`` ends in ``": failed"`` for a
+#: dispersion that failed.
+Progress = Callable[[int, int, str, str], None]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,7 +83,7 @@ def _previous(folder: Path, resume: bool) -> dict:
     return {e["id"]: {**e, "manifest_sha256": sha} for e in doc["dispersions"]}
 
 
-def joint_gridpoints(man: Manifest, engine, settings: Settings):
+def joint_gridpoints(man: Manifest, engine, settings: Settings, progress: Progress | None = None):
     """``((points, notes), figures, failures)`` of a joint selection over the sample, or
     ``(None, figures, {})`` when each dispersion keeps the manifest's own rule (explicit lists,
     or ``gridpoints: each``).
@@ -106,16 +110,27 @@ def joint_gridpoints(man: Manifest, engine, settings: Settings):
     read, failures = {}, {}
     decks: dict = {}
     for task, res in engine.map(selection_models, tasks, lost=_lost_message):
+        d = task.dispersion
         if isinstance(res, str):
-            failures[task.dispersion] = f"cannot be read for the gridpoint selection: {res}"
+            failures[d] = f"cannot be read for the gridpoint selection: {res}"
         else:
-            read[task.dispersion] = ([_shared_deck(pm, decks) for pm in res[0]], res[1])
+            read[d] = ([_shared_deck(pm, decks) for pm in res[0]], res[1])
+        if progress is not None:
+            what = "failed" if d in failures else "read"
+            progress(len(read) + len(failures), len(sample), f"dispersion {d}: {what}", "sample")
     if not read:
         raise SelectionError(
             "gridpoints: no dispersion of the selection sample could be read: "
             + "; ".join(f"{d}: {m}" for d, m in failures.items())
         )
+    models = sum(len(fit) for fit, _ in read.values())
+    if progress is not None:
+        what = f"choosing jointly over {models} models of {len(read)} dispersions"
+        progress(0, 1, f"gridpoints: {what}", "choose")
+    t0 = time.perf_counter()
     chosen, figures = choose_jointly(man, {d: read[d] for d in sample if d in read})
+    if progress is not None:
+        progress(1, 1, f"gridpoints: chosen in {time.perf_counter() - t0:.1f} s", "choose")
     return chosen, figures, failures
 
 
@@ -151,6 +166,7 @@ def build_set(
         Keep the tables of an earlier build that validate and whose inputs, manifest and
         gridpoints are unchanged (by digest).
     progress : callable, optional
+        See :data:`Progress`.
     settings : Settings, optional
         Default: this process's environment (:func:`~.tasks.coordinator_settings`).
 
@@ -173,7 +189,7 @@ def build_set(
     folder.mkdir(parents=True, exist_ok=True)
     previous = _previous(folder, resume)
     spec = man.dispersions
-    chosen, figures, results = joint_gridpoints(man, engine, settings)
+    chosen, figures, results = joint_gridpoints(man, engine, settings, progress)
     results = {d: DispersionResult(d, "failed", message=m) for d, m in results.items()}
     digest = selection_digest(chosen)
     figures["sha256"] = digest
@@ -192,7 +208,7 @@ def build_set(
             done += 1
             if progress is not None:
                 what = "kept" if res.skipped else res.status
-                progress(done, total, f"dispersion {task.dispersion}: {what}")
+                progress(done, total, f"dispersion {task.dispersion}: {what}", "build")
     finally:
         # Interrupted or not, the index says what was built (--resume then keeps it).
         stop = "not built: the build was interrupted"
