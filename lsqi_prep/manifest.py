@@ -696,6 +696,18 @@ def _parse(path: Path, text: str, dispersion=None, folder: Path | None = None) -
     )
 
 
+def _template_problem(e: Exception, dispersion) -> str:
+    """What is wrong with a ``{dispersion}`` template that ``str.format`` refused."""
+    if isinstance(e, KeyError):
+        return f"unknown field {{{e.args[0]}}} (the one field is {{dispersion}})"
+    if isinstance(e, IndexError):
+        return "a field without a name (write {dispersion})"
+    if "format code" in str(e) or "format specifier" in str(e):
+        kind = type(dispersion).__name__
+        return f"a format spec that does not fit dispersion {dispersion!r} (a {kind}): {e}"
+    return str(e)  # unbalanced braces, say
+
+
 def _path(value, p, ctx, base) -> Path:
     ctx.string(value, p)
     if ctx.dispersed:
@@ -705,7 +717,7 @@ def _path(value, p, ctx, base) -> Path:
             ctx.fail(
                 p,
                 f"expected a path with {{dispersion}} (and a format spec fitting the id "
-                f"{ctx.dispersion!r}), found {value!r}: {type(e).__name__}: {e}",
+                f"{ctx.dispersion!r}), found {value!r}: {_template_problem(e, ctx.dispersion)}",
             )
     elif "{dispersion" in value:
         ctx.fail(p, f"{value!r} uses {{dispersion}}, but the manifest has no 'dispersions'")
@@ -783,7 +795,10 @@ def _dispersions(value, ctx, base) -> DispersionSpec:
         try:
             t = spec.table_name(v)
         except (KeyError, IndexError, ValueError) as e:
-            ctx.fail((*p, "table"), f"cannot name the table of dispersion {v!r}: {e}")
+            ctx.fail(
+                (*p, "table"),
+                f"cannot name the table of dispersion {v!r}: {_template_problem(e, v)}",
+            )
         if Path(t).is_absolute() or ".." in Path(t).parts or not t.endswith(".h5"):
             ctx.fail((*p, "table"), f"expected a relative name ending in .h5, found {t!r}")
         if t in names:

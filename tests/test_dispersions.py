@@ -137,6 +137,18 @@ def test_dispersion_id_file_and_templates(tmp_path):
             r"models\[0\].source: expected a path with \{dispersion\} .*'a'",
         ),
         (
+            "dispersions: {ids: [1]}",
+            "d{disp}.f06",
+            r"found 'd\{disp\}.f06': unknown field \{disp\} \(the one field is \{dispersion\}\)",
+        ),
+        ("dispersions: {ids: [1]}", "d{}.f06", r"a field without a name \(write \{dispersion\}\)"),
+        ("dispersions: {ids: [1]}", "d{dispersion.f06", "expected '}' before end of string"),
+        (
+            "dispersions: {ids: [1, x2], table: 'd{dispersion:03d}.h5'}",
+            "x.f06",
+            r"table of dispersion 'x2': a format spec that does not fit dispersion 'x2' \(a str\)",
+        ),
+        (
             "dispersions: {ids: [1, 2], table: same.h5}",
             "x.f06",
             "dispersions 1 and 2 both get table 'same.h5'",
