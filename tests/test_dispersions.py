@@ -738,3 +738,41 @@ def test_cli_check_progress_only_when_asked_or_on_a_terminal(sample):
     shown = CliRunner().invoke(main, ["check", "--manifest", m, "--json", "--progress"])
     assert "check: 4/4 dispersions read, 0 failed" in shown.stderr
     assert json.loads(shown.stdout) == json.loads(quiet.stdout)
+
+
+def test_cli_a_dispersed_build_into_a_file_is_refused(sample, tmp_path):
+    target = tmp_path / "tables"
+    target.write_text("not a folder")
+    r = CliRunner().invoke(
+        main, ["build", str(sample / "manifest.yaml"), "-o", str(target), "--jobs", "1"]
+    )
+    assert r.exit_code == 2
+    assert "-o: a dispersed manifest writes a folder" in r.output and str(target) in r.output
+    assert target.read_text() == "not a folder"
+
+
+def test_cli_an_interrupted_build_says_what_the_index_holds(sample, tmp_path, monkeypatch):
+    from lsqi_prep.dispersions import batch
+
+    real = batch.build_set
+
+    def interrupted(man, folder, engine, **kw):
+        calls = []
+
+        def stop(i, n, what, stage):
+            calls.append(what)
+            if len(calls) == 2:
+                raise KeyboardInterrupt
+
+        return real(man, folder, engine, progress=stop, settings=SETTINGS)
+
+    monkeypatch.setattr(batch, "build_set", interrupted)
+    out = tmp_path / "out"
+    r = CliRunner().invoke(
+        main, ["build", str(sample / "manifest.yaml"), "-o", str(out), "--jobs", "1"]
+    )
+    assert r.exit_code == 130
+    assert f"build: interrupted; {out / 'index.json'} records what was built" in r.output
+    index = json.loads((out / "index.json").read_text())
+    assert [e["status"] for e in index["dispersions"]] == ["ok", "ok", "failed", "failed"]
+    assert index["dispersions"][2]["message"] == "not built: the build was interrupted"

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import re
 import sys
+import time
+from pathlib import Path
 
 import click
 
@@ -173,11 +175,17 @@ def _build(text, manifest, output, progress, quiet, jobs, scheduler, resume, eng
             )
         click.echo(build_text(summary))
         return
+    if Path(output).exists() and not Path(output).is_dir():
+        raise click.UsageError(
+            f"-o: a dispersed manifest writes a folder (its tables and index.json); "
+            f"{output} is a file"
+        )
     own = engine is None  # else the caller started it early, and closes it
     if own:
         from ..dispersions.engines import make_engine
 
         engine = make_engine(jobs, scheduler)
+    started = time.time()
     try:
         from ..dispersions.batch import build_set
 
@@ -189,6 +197,14 @@ def _build(text, manifest, output, progress, quiet, jobs, scheduler, resume, eng
             resume=resume,
             progress=set_progress(terminal and progress is not False) if show else None,
         )
+    except KeyboardInterrupt:
+        index = Path(output) / "index.json"
+        if index.is_file() and index.stat().st_mtime >= started - 1.0:
+            click.echo(
+                f"build: interrupted; {index} records what was built (--resume builds the rest)",
+                err=True,
+            )
+        raise
     finally:
         if own:
             engine.close()
