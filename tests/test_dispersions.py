@@ -776,3 +776,39 @@ def test_cli_an_interrupted_build_says_what_the_index_holds(sample, tmp_path, mo
     index = json.loads((out / "index.json").read_text())
     assert [e["status"] for e in index["dispersions"]] == ["ok", "ok", "failed", "failed"]
     assert index["dispersions"][2]["message"] == "not built: the build was interrupted"
+
+
+def test_check_view_a_mode_a_dispersion_lacks_is_unmatched(sample, tmp_path):
+    """A dispersion whose model has one mode fewer (out of its band, say): the nominal mode no
+    mode continues is MD004 for that dispersion, naming its best MAC, and its spread is over
+    the dispersions that have it."""
+    work = tmp_path / "set"
+    shutil.copytree(sample, work)
+    f06 = work / "d002" / "t060.f06"
+    ms = read_file(f06).sets[0]
+    text = (work / "manifest.yaml").read_text()
+    count = int(text.split("modes: {count: ")[1].split(",")[0])
+    gone = 6 + count - 1  # position of the last elastic mode the manifest keeps
+    keep = np.delete(np.arange(ms.n_modes), gone)
+    fewer = ms.replace(
+        shapes=ms.shapes[:, keep],
+        mode_ids=np.arange(1, keep.size + 1),
+        eigenvalues=ms.eigenvalues[keep],
+        generalized_mass=ms.generalized_mass[keep],
+        generalized_stiffness=ms.generalized_stiffness[keep],
+    )
+    nastran.write_f06(fewer, f06, norm="max")
+    # The dispersion keeps as many modes, one of them the nominal's next, which the band of
+    # the nominal does not hold: the nominal's last mode has no match there.
+    report = run_checks(manifest=work / "manifest.yaml")
+    lost = [f for f in report.findings if f.code == "MD004-unmatched"]
+    assert [(f.model, f.modes) for f in lost] == [("2/t060", (int(ms.mode_ids[gone]),))]
+    assert "has no match among the dispersion's modes (best MAC " in lost[0].message
+    spread = [
+        f
+        for f in report.findings
+        if f.code == "MD001-spread" and f.model == "t060" and f.modes == (ms.mode_ids[gone],)
+    ]
+    assert len(spread) == 1 and spread[0].message.endswith("over 2 dispersion(s)")
+    others = [f for f in report.findings if f.code == "MD001-spread" and f.model == "t060"]
+    assert sum(f.message.endswith("over 3 dispersion(s)") for f in others) == count - 1

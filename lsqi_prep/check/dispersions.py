@@ -9,7 +9,8 @@ subspaces), which gives per nominal mode the frequency it has in each dispersion
 - MD002: dispersions whose modes come in another order than the nominal's (mode swaps: a
   simulator that takes "mode 9" from every dispersion gets different physical modes);
 - MD003: frequencies more than ``modelset.dispersion_outlier_sigma`` standard deviations from
-  the mean; MD004: nominal modes whose best MAC in a dispersion is below ``modelset.mac_match``;
+  the mean; MD004: elastic nominal modes that have no match in a dispersion (none of its modes
+  continues them: a mode left out of the dispersion's band, say), with their best MAC;
 - MD005 / MD006: the twang forecast (:func:`~.modelset.energy_forecast`, the runtime's
   transition on the models as the build stores them, at the gridpoints the build fits at) of
   every transition of every dispersion, the worst over the set per transition;
@@ -64,7 +65,11 @@ class DispersionView:
     dispersions : list
         The ids compared with the nominal (read and prepared), in the manifest's order.
     frequency_hz, mac : dict of str to (n_dispersions, k) float64
-        The frequency and MAC of each nominal mode's match in each dispersion (NaN: no match).
+        The frequency and MAC of each nominal mode's match in each dispersion (NaN: no match;
+        the modes of a near-repeated group matched as a subspace keep their pairing in it).
+    unmatched : list of (dispersion, model, int, float or None, str)
+        Elastic nominal modes no mode of a dispersion continues: the dispersion, the model, the
+        nominal mode id, its best MAC there and what that was with.
     swaps : list of (dispersion, model, list of int)
         Dispersions whose modes change order, with the nominal mode ids involved.
     forecasts : dict of (str, str) to dict
@@ -83,6 +88,7 @@ class DispersionView:
     dispersions: list = dataclasses.field(default_factory=list)
     frequency_hz: dict = dataclasses.field(default_factory=dict)
     mac: dict = dataclasses.field(default_factory=dict)
+    unmatched: list = dataclasses.field(default_factory=list)
     swaps: list = dataclasses.field(default_factory=list)
     forecasts: dict = dataclasses.field(default_factory=dict)
     failed: dict = dataclasses.field(default_factory=dict)
@@ -220,12 +226,14 @@ def dispersion_view(man: Manifest, cfg: CheckConfig, progress=None) -> Dispersio
             rigid_n = np.isin(nom.modes.mode_ids, nom.info.get("rigid_modes", []))
             rigid_d = np.isin(pm.modes.mode_ids, pm.info.get("rigid_modes", []))
             tr = track_modes(nom.modes, pm.modes, rigid_n, rigid_d, cfg)
-            f = np.full(nom.modes.n_modes, np.nan)
-            best = tr.mac.max(axis=1) if tr.mac.shape[1] else np.zeros(nom.modes.n_modes)
-            for i, j, _ in tr.pairs:
-                f[i] = pm.modes.frequencies_hz[j]
+            f, mac = _matches(tr, nom.modes, pm.modes)
+            for i in tr.lost:
+                if not rigid_n[i]:
+                    best, what = _best_match(tr, i, nom.modes, pm.modes)
+                    mode = int(nom.modes.mode_ids[i])
+                    view.unmatched.append((d, nom.spec.name, mode, best, what))
             f_rows.append(f)
-            m_rows.append(best)
+            m_rows.append(mac)
             if tr.swapped:
                 ids = nom.modes.mode_ids
                 involved = sorted({int(ids[p[0]]) for s in tr.swapped for p in s})
@@ -237,6 +245,7 @@ def dispersion_view(man: Manifest, cfg: CheckConfig, progress=None) -> Dispersio
             forecast(d, dman, prepared)
     view.dispersions = [d for d in spec.ids[1:] if d in rows]
     view.swaps.sort(key=lambda sw: spec.ids.index(sw[0]))  # in the manifest's order
+    view.unmatched.sort(key=lambda u: spec.ids.index(u[0]))
     k = {name: ids.size for name, ids in view.mode_ids.items()}
     for j, (name, _) in enumerate(view.models):
         f = [rows[d][0][j] for d in view.dispersions]
@@ -244,6 +253,29 @@ def dispersion_view(man: Manifest, cfg: CheckConfig, progress=None) -> Dispersio
         view.frequency_hz[name] = np.array(f).reshape(-1, k[name])
         view.mac[name] = np.array(m).reshape(-1, k[name])
     return view
+
+
+def _matches(tr, nom, disp) -> tuple[np.ndarray, np.ndarray]:
+    """Per nominal mode, the frequency and MAC of its match in the dispersion (NaN: none)."""
+    f = np.full(nom.n_modes, np.nan)
+    mac = np.full(nom.n_modes, np.nan)
+    for i, j, value in tr.pairs:  # (modes of a group matched as a subspace among them)
+        f[i], mac[i] = disp.frequencies_hz[j], value
+    return f, mac
+
+
+def _best_match(tr, i: int, nom, disp) -> tuple[float | None, str]:
+    """Nominal mode ``i``'s best MAC in the dispersion (it has no match) and what with."""
+    if not tr.mac.shape[1]:
+        return None, "the dispersion has no modes"
+    j = int(np.argmax(tr.mac[i]))
+    owner = [a for a, b, _ in tr.pairs if b == j]
+    taken = f", which continues nominal mode {int(nom.mode_ids[owner[0]])}" if owner else ""
+    best = float(tr.mac[i, j])
+    return best, (
+        f"best MAC {best:.2f}, with mode {int(disp.mode_ids[j])} of the "
+        f"dispersion's {disp.n_modes}{taken}"
+    )
 
 
 def report_dispersions(view: DispersionView, out: Collector, cfg: CheckConfig, file: str) -> None:
@@ -286,17 +318,18 @@ def report_dispersions(view: DispersionView, out: Collector, cfg: CheckConfig, f
                             value=z,
                             threshold=c["dispersion_outlier_sigma"],
                         )
-            for i in np.flatnonzero(view.mac[name][:, j] < c["mac_match"]):
-                out.add(
-                    "MD004-unmatched",
-                    f"dispersion {ids[i]}: nominal mode {mode} ({nom:.4g} Hz) has no match "
-                    f"(best MAC {view.mac[name][i, j]:.2f})",
-                    file=file,
-                    model=f"{ids[i]}/{name}",
-                    modes=[mode],
-                    value=float(view.mac[name][i, j]),
-                    threshold=c["mac_match"],
-                )
+            for d, model, lost, best, what in view.unmatched:
+                if model == name and lost == mode:
+                    out.add(
+                        "MD004-unmatched",
+                        f"dispersion {d}: nominal mode {mode} ({nom:.4g} Hz) has no match "
+                        f"among the dispersion's modes ({what})",
+                        file=file,
+                        model=f"{d}/{name}",
+                        modes=[mode],
+                        value=best,
+                        threshold=c["mac_match"],
+                    )
     for d, name, involved in view.swaps:
         out.add(
             "MD002-swapped",
