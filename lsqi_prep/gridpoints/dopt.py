@@ -60,6 +60,10 @@ class _Model:
             scale2 = max(scale2, float(np.max(np.einsum("ij,ij->i", f, f))))
         self.floor = FLOOR_REL * max(scale2, np.finfo(float).tiny)
         self.rows = np.zeros((0, self.k))
+        # Full rank: a square factor F of the information (F^T F = S^T S), the smallest
+        # singular value at the last SVD and a bound on the largest's square (see refresh).
+        self.factor = None
+        self.smin = self.smax2 = 0.0
         self.state = None
         self.ref = None
         self.dcols = np.zeros((self.k, 0))
@@ -71,7 +75,7 @@ class _Model:
         old_phase, old_q, old_a, old_rank = self.phase, self.q, self.a, self.rank
         bp = self.blk[i]
         self.rows = np.vstack([self.rows, bp])
-        self.refresh()
+        self.refresh(bp)
         if self.state is None or old_phase != self.phase or self.phase == "straddle":
             return False
         if self.phase == "gram":
@@ -97,14 +101,33 @@ class _Model:
         self.dsteps = np.concatenate([self.dsteps, np.full(u.shape[1], step, dtype=np.int64)])
         return True
 
-    def refresh(self) -> None:
+    def refresh(self, bp: np.ndarray | None = None) -> None:
+        """Rank, phase and bases of the selected rows, ``bp`` the rows just added.
+
+        At full rank the rank is known to stay full while the smallest singular value at the
+        last SVD (the smallest only grows as rows are added) exceeds ``RANK_RTOL`` times a
+        bound on the largest (its square grows at most by the new rows' squared norm).  Then
+        only ``a`` changes, and any ``a`` with ``a a^T = M^-1`` serves: ``R^-1`` from the QR
+        of ``[F; bp]`` (a few times cheaper than the SVD of all the rows).  ``q`` is not used
+        at full rank.
+        """
         k = self.k
         if self.rows.shape[0] == 0:
             self.rank, self.phase = 0, "gram"
             self.q = np.zeros((k, 0))
             self.vperp = np.eye(k)
             self.a = np.zeros((k, 0))
+            self.factor = None
             return
+        if bp is not None and self.factor is not None:
+            self.smax2 += float(np.einsum("ij,ij->", bp, bp))
+            if self.smin > RANK_RTOL * np.sqrt(self.smax2):
+                import scipy.linalg  # here: a build with the manifest's points needs none of it
+
+                r = np.linalg.qr(np.vstack([self.factor, bp]), mode="r")
+                self.factor = r
+                self.a = scipy.linalg.solve_triangular(r, np.eye(k), check_finite=False)
+                return
         _, s, vt = svd_full(self.rows)
         rank = int(np.sum(s > RANK_RTOL * s[0])) if s[0] > 0 else 0
         self.rank = rank
@@ -115,6 +138,11 @@ class _Model:
         # Columns that whiten the selected information on its range: B @ a gives
         # B M^+ B^T = (B a)(B a)^T with M = S^T S, without forming M.
         self.a = vt[:rank].T / s[:rank]
+        if self.phase == "full":
+            self.factor = s[:, None] * vt
+            self.smin, self.smax2 = float(s[-1]), float(s[0]) ** 2
+        else:
+            self.factor = None
 
     # ----------------------------------------------------------------- exact scores
     def gains(self, idx: np.ndarray | None) -> np.ndarray:
