@@ -94,9 +94,9 @@ class _Model:
             s = y @ y.T
             s[np.diag_indices_from(s)] += 1.0
             low = np.linalg.cholesky(s)
-            import scipy.linalg  # here: a build with the manifest's points needs none of it
-
-            u = scipy.linalg.solve_triangular(low, y @ old_a.T, lower=True).T
+            # LAPACK's triangular solve itself: scipy.linalg.solve_triangular's checks cost
+            # several times the solve of a c x c system.
+            u = _lapack().dtrtrs(low, y @ old_a.T, lower=1)[0].T
         self.dcols = np.hstack([self.dcols, u])
         self.dsteps = np.concatenate([self.dsteps, np.full(u.shape[1], step, dtype=np.int64)])
         return True
@@ -122,12 +122,11 @@ class _Model:
         if bp is not None and self.factor is not None:
             self.smax2 += float(np.einsum("ij,ij->", bp, bp))
             if self.smin > RANK_RTOL * np.sqrt(self.smax2):
-                import scipy.linalg  # here: a build with the manifest's points needs none of it
-
                 r = np.linalg.qr(np.vstack([self.factor, bp]), mode="r")
-                self.factor = r
-                self.a = scipy.linalg.solve_triangular(r, np.eye(k), check_finite=False)
-                return
+                a, info = _lapack().dtrtrs(r, np.eye(k))
+                if info == 0:
+                    self.factor, self.a = r, a
+                    return
         _, s, vt = svd_full(self.rows)
         rank = int(np.sum(s > RANK_RTOL * s[0])) if s[0] > 0 else 0
         self.rank = rank
@@ -254,6 +253,14 @@ class _Model:
             self.ref[idx] = ref
         self.state[idx] = g
         return self._gain_of(g)
+
+
+def _lapack():
+    """scipy's LAPACK wrappers (imported here: a build with the manifest's points needs none
+    of scipy)."""
+    from scipy.linalg import lapack
+
+    return lapack
 
 
 def _grams(y: np.ndarray) -> np.ndarray:
