@@ -92,7 +92,7 @@ class _Model:
         else:
             y = bp @ old_a
             s = y @ y.T
-            s[np.diag_indices_from(s)] += 1.0
+            s.flat[:: s.shape[0] + 1] += 1.0  # (np.diag_indices_from costs more than the rest)
             low = np.linalg.cholesky(s)
             # LAPACK's triangular solve itself: scipy.linalg.solve_triangular's checks cost
             # several times the solve of a c x c system.
@@ -179,9 +179,7 @@ class _Model:
             # Volume added to the selected rows: det of the Gram of the block's residual
             # orthogonal to the selected row space (QR column pivoting's criterion).
             return logdet_floor(g, self.floor)
-        h = g.copy()
-        h[:, np.arange(self.c), np.arange(self.c)] += 1.0
-        return logdet_spd(h)
+        return logdet_spd(g + np.eye(self.c))
 
     def _gains(self, b: np.ndarray) -> np.ndarray:
         m, c, k = b.shape
