@@ -64,7 +64,7 @@ LENGTH = 88.0
 #: Fit points: every 10th grid, lateral components.
 FIT_EVERY = 10
 #: Runs of each timed command (the medians are reported).
-REPEAT = 1 if QUICK else 3
+REPEAT = 1 if QUICK else 5
 
 #: The command, with its peak resident memory and its own CPU seconds (every thread of it, not
 #: its workers) written to the file named in LSQI_BENCH_PEAK as it exits.  It runs the installed
