@@ -11,7 +11,10 @@ eigensolutions of this size would take longer than the build.  The set is writte
 Every figure is of the whole command, ``lsqi-prep build MANIFEST -o OUTDIR --quiet`` with
 ``--jobs 1``, ``--jobs 2`` or ``--scheduler ADDRESS``, run as a process of its own: interpreter
 start-up, imports, the manifest, the workers' start and the index are all in the wall time.
-The command's peak resident memory is the coordinator's own (``VmHWM`` of its
+The Dask cluster's workers are started without Dask's statistical profiler, as the README
+says to start them; a last phase runs the process pool and a cluster with the profiler on
+(Dask's default) in turns, for what a user gets who starts the workers as they come.  The
+command's peak resident memory is the coordinator's own (``VmHWM`` of its
 ``/proc/self/status`` when it exits; the workers are other processes): ``getrusage`` of a child
 would also count the peak of the process that started it, which the kernel carries over an
 ``exec``.  The coordinator's memory is measured on half the dispersions and on all of them, with
@@ -238,14 +241,20 @@ def _median(runs: list[dict]) -> dict:
 
 
 class _Cluster:
-    """A scheduler and two single-threaded workers on 127.0.0.1, stopped on exit."""
+    """A scheduler and two single-threaded workers on 127.0.0.1, stopped on exit; the workers
+    without Dask's statistical profiler (as the README says to start them) unless
+    ``profiler``."""
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, profiler: bool = False):
         self.folder, self.procs = folder, []
+        self.env = dict(os.environ)
+        if not profiler:
+            self.env["DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED"] = "False"
 
     def __enter__(self) -> str:
         dask = str(Path(sys.executable).parent / "dask")
         local = ["--dashboard-address", "127.0.0.1:0"]
+        self.folder.mkdir(parents=True, exist_ok=True)
         sched = self.folder / "scheduler.json"
         quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
         self.procs.append(
@@ -285,6 +294,7 @@ class _Cluster:
                         "--death-timeout",
                         "60",
                     ],
+                    env=self.env,
                     **quiet,
                 )
             )
@@ -353,7 +363,7 @@ def run() -> dict:
                 manifests["fixed", "half"], manifests["fixed", "rest"], tmp / "halves"
             ),
         }
-        cluster = _Cluster(tmp)
+        cluster = _Cluster(tmp / "cluster")
         try:
             address = cluster.__enter__()
         except (ImportError, RuntimeError) as e:
@@ -373,18 +383,19 @@ def run() -> dict:
             if cluster is not None:
                 cluster.__exit__(None, None, None)
         runs = {name: _median(s) for name, s in samples.items()}
-        same = all(
-            (tmp / "serial" / f"d{d:03d}.h5").read_bytes()
-            == (tmp / k / f"d{d:03d}.h5").read_bytes()
-            for d in range(DISPERSIONS)
-            for k in ("pool", "dask")
-            if (tmp / k).is_dir()
-        )
         half = _command(manifests["fixed", "half"], tmp / "half", "--jobs", "2")
         joint = {
             part: _command(manifests["joint", part], tmp / f"joint-{part}", "--jobs", "2")
             for part in ("half", "all")
         }
+        profiled = _with_the_profiler(fixed, tmp) if "dask 2 workers" in runs else None
+        same = all(
+            (tmp / "serial" / f"d{d:03d}.h5").read_bytes()
+            == (tmp / k / f"d{d:03d}.h5").read_bytes()
+            for d in range(DISPERSIONS)
+            for k in ("pool", "dask", "dask-profiled")
+            if (tmp / k).is_dir()
+        )
     figures["runs of each command (medians below)"] = REPEAT
     for name, r in runs.items():
         if name == "1 worker, one dispersion":
@@ -451,8 +462,34 @@ def run() -> dict:
     figures["  coordinator peak RSS MiB"] = (
         f"{joint['half']['rss_MiB']:.1f} / {joint['all']['rss_MiB']:.1f}"
     )
+    if profiled is not None:
+        pool_s, dask_s = profiled
+        figures["dask 2 workers with Dask's statistical profiler on (its default): models/s"] = (
+            n / dask_s
+        )
+        figures["  / process pool in the same rounds"] = pool_s / dask_s
     figures["load average after"] = os.getloadavg()[0]
     return figures
+
+
+def _with_the_profiler(manifest: Path, tmp: Path) -> tuple[float, float] | None:
+    """Median seconds of the process pool and of a cluster whose workers run Dask's
+    statistical profiler (Dask's default), taking turns (``REPEAT`` rounds): what a user gets
+    who starts the workers as they come."""
+    cluster = _Cluster(tmp / "cluster-profiled", profiler=True)
+    try:
+        address = cluster.__enter__()
+        pool, dask = [], []
+        for _ in range(REPEAT):
+            pool.append(_command(manifest, tmp / "pool", "--jobs", "2")["seconds"])
+            dask.append(
+                _command(manifest, tmp / "dask-profiled", "--scheduler", address)["seconds"]
+            )
+    except (ImportError, RuntimeError):
+        return None
+    finally:
+        cluster.__exit__(None, None, None)
+    return statistics.median(pool), statistics.median(dask)
 
 
 if __name__ == "__main__":

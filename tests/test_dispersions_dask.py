@@ -92,7 +92,11 @@ def cluster(tmp_path_factory):
                         "--death-timeout",
                         "60",
                     ],
-                    env=env,
+                    # The second worker without Dask's statistical profiler (the build's note
+                    # counts the workers that run it).
+                    env=env
+                    if i == 0
+                    else {**env, "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"},
                     cwd=d,
                     stdout=subprocess.DEVNULL,
                     stderr=log(f"worker{i}.log"),
@@ -128,6 +132,8 @@ def test_dask_gives_the_serial_bytes(cluster, tmp_path):
     )
     assert r.exit_code == 0, r.output
     assert "(dask, 2 workers): 4 ok" in r.output
+    assert "note: Dask's statistical profiler runs in 1 of the 2 workers (a sample" in r.output
+    assert "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False" in r.output
     for name in ["index.json"] + [f"d{i:03d}.h5" for i in range(4)]:
         assert (tmp_path / "dask" / name).read_bytes() == (tmp_path / "serial" / name).read_bytes()
 

@@ -86,6 +86,7 @@ def set_text(summary) -> str:
     if warned:
         lines.append(f"  {warned} warning(s) in the tables (index.json: findings)")
     lines.extend(f"  failed: dispersion {r.dispersion}: {r.message}" for r in summary.failed)
+    lines.extend(f"  note: {n}" for n in summary.notes)
     return "\n".join(lines)
 
 

@@ -53,6 +53,8 @@ class SetSummary:
     workers : int
     gridpoints : dict
         How the gridpoints were chosen (as in ``index.json``).
+    notes : tuple of str
+        What the engine noticed that a user may want to change (the engine's ``notes()``).
     """
 
     index: Path
@@ -61,6 +63,7 @@ class SetSummary:
     engine: str
     workers: int
     gridpoints: dict
+    notes: tuple = ()
 
     @property
     def failed(self) -> list:
@@ -214,7 +217,9 @@ def build_set(
         stop = "not built: the build was interrupted"
         ordered = [results.get(d, DispersionResult(d, "failed", message=stop)) for d in spec.ids]
         path = _write(folder, man, spec, figures, digest, ordered)
-    return SetSummary(path, ordered, time.perf_counter() - t0, engine.name, engine.workers, figures)
+    seconds = time.perf_counter() - t0
+    notes = tuple(engine.notes())
+    return SetSummary(path, ordered, seconds, engine.name, engine.workers, figures, notes)
 
 
 def _lost_message(task: DispersionTask, message: str) -> str:

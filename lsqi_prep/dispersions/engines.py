@@ -1,7 +1,8 @@
 """Engines that run tasks: in this process, on a local process pool, on a Dask cluster.
 
 An engine maps a pure function over tasks and yields ``(task, result)`` as results come in
-(any order).  At most ``window`` tasks are out at once, so the coordinator holds a bounded
+(any order), and its ``notes()`` say what it noticed that a user may want to change (Dask
+workers that run the statistical profiler).  At most ``window`` tasks are out at once, so the coordinator holds a bounded
 number of tasks and results whatever the number of dispersions.  The functions are the ones
 of :mod:`.tasks`: picklable in and out.
 """
@@ -53,6 +54,10 @@ class SerialEngine:
         """``(task, fn(task))`` in order (a task that kills this process kills the build)."""
         for task in tasks:
             yield task, fn(task)
+
+    def notes(self) -> list[str]:
+        """What the engine noticed that a user may want to change (none here)."""
+        return []
 
     def close(self) -> None:
         pass
@@ -136,6 +141,9 @@ class ProcessEngine:
         """A new pool in place of one a dead worker broke."""
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=self._ctx)
+
+    def notes(self) -> list[str]:
+        return []
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -221,6 +229,23 @@ class DaskEngine:
                 fut.release()
             yield task, result
 
+    def notes(self) -> list[str]:
+        """A note when Dask's statistical profiler runs in the workers: it samples the stack of
+        every running task every few milliseconds, which in ``make bench`` made this tool's
+        tasks take about a quarter longer (the process pool has no such sampler)."""
+        intervals = [
+            fut.result() for fut in self._warm if fut.status == "finished" and fut.result()
+        ]
+        if not intervals:
+            return []
+        return [
+            f"Dask's statistical profiler runs in {len(intervals)} of the {len(self._warm)} "
+            f"workers (a sample of each running task's stack every {intervals[0]}): it slows "
+            "a build's tasks by about a quarter; start the workers with "
+            "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False (distributed.worker.profile."
+            "enabled: false in their Dask configuration) for faster builds"
+        ]
+
     def close(self) -> None:
         for fut in self._warm:
             fut.release()
@@ -251,8 +276,18 @@ def _refused_at_once(address: str) -> None:
         return  # a timeout or an unreachable route: Dask's connect retries and reports
 
 
-def _prepare_worker() -> None:
+def _prepare_worker() -> str | None:
+    """Import what a task needs; the profiler's sampling interval when this Dask worker's
+    statistical profiler runs, else None."""
     importlib.import_module(WORKER)
+    import dask
+    from distributed import get_worker
+
+    try:
+        on = "profile" in get_worker().periodic_callbacks
+    except ValueError:  # not in a worker
+        return None
+    return str(dask.config.get("distributed.worker.profile.interval")) if on else None
 
 
 def make_engine(jobs: int | None = None, scheduler: str | None = None):
