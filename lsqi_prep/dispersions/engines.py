@@ -2,9 +2,9 @@
 
 An engine maps a pure function over tasks and yields ``(task, result)`` as results come in
 (any order), and its ``notes()`` say what it noticed that a user may want to change (Dask
-workers that run the statistical profiler).  At most ``window`` tasks are out at once, so the coordinator holds a bounded
-number of tasks and results whatever the number of dispersions.  The functions are the ones
-of :mod:`.tasks`: picklable in and out.
+workers that run the statistical profiler).  At most ``window`` tasks are out at once, so the
+coordinator holds a bounded number of tasks and results whatever the number of dispersions.
+The functions are the ones of :mod:`.tasks`: picklable in and out.
 """
 
 from __future__ import annotations
@@ -240,8 +240,9 @@ class DaskEngine:
             return []
         return [
             f"Dask's statistical profiler runs in {len(intervals)} of the {len(self._warm)} "
-            f"workers (a sample of each running task's stack every {intervals[0]}): it slows "
-            "a build's tasks by about a quarter; start the workers with "
+            f"workers (a sample of each running task's stack every {intervals[0]}), which "
+            "made the tasks of make bench's dispersed build a quarter slower; start the "
+            "workers with "
             "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False (distributed.worker.profile."
             "enabled: false in their Dask configuration) for faster builds"
         ]
