@@ -812,3 +812,41 @@ def test_check_view_a_mode_a_dispersion_lacks_is_unmatched(sample, tmp_path):
     assert len(spread) == 1 and spread[0].message.endswith("over 2 dispersion(s)")
     others = [f for f in report.findings if f.code == "MD001-spread" and f.model == "t060"]
     assert sum(f.message.endswith("over 3 dispersion(s)") for f in others) == count - 1
+
+
+def test_check_view_is_the_same_on_a_process_pool(sample, tmp_path):
+    """The view's dispersions read and compared by worker processes: the same findings, in
+    the same order, as in this process, with a broken dispersion, a swap and a joint
+    selection."""
+    work = tmp_path / "set"
+    shutil.copytree(sample, work)
+    f06 = work / "d001" / "t075.f06"
+    ms = read_file(f06).sets[0]
+    order = np.arange(ms.n_modes)
+    order[[8, 9]] = [9, 8]
+    swapped = ms.replace(shapes=ms.shapes[:, order], generalized_mass=ms.generalized_mass[order])
+    nastran.write_f06(swapped, f06, norm="max")
+    (work / "d003" / "t060.f06").unlink()
+    joint = _auto(work, tmp_path, "")
+    for manifest in (work / "manifest.yaml", joint):
+        serial = run_checks(manifest=manifest)
+        engine = ProcessEngine(2)
+        try:
+            pooled = run_checks(manifest=manifest, engine=engine)
+        finally:
+            engine.close()
+        assert pooled.findings == serial.findings
+        codes = {f.code for f in serial.findings}
+        assert {"MD002-swapped", "MD007-failed", "MD005-twang", "MD006-energy"} & codes
+        assert "MD007-failed" in codes and "MD006-energy" in codes
+    assert pooled.dispersions.gridpoints is not None  # the joint manifest's
+
+
+def test_cli_check_jobs_only_for_a_dispersed_manifest(sample, tmp_path):
+    m = str(sample / "manifest.yaml")
+    one = CliRunner().invoke(main, ["check", "--manifest", m, "--json"])
+    two = CliRunner().invoke(main, ["check", "--manifest", m, "--json", "--jobs", "2"])
+    assert one.exit_code == two.exit_code and json.loads(one.stdout) == json.loads(two.stdout)
+    single = load_manifest(sample / "manifest.yaml").for_dispersion(0)
+    r = CliRunner().invoke(main, ["check", str(single.models[0].source), "--jobs", "2"])
+    assert r.exit_code == 2 and "only with a dispersed --manifest" in r.output

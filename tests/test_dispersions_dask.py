@@ -172,3 +172,12 @@ def test_a_task_whose_workers_die_fails_alone(cluster):
             client.wait_for_workers(2, timeout=START_TIMEOUT)  # both back before teardown
     assert {t: r for t, r in got.items() if t != 2} == {0: 0, 1: 10, 3: 30}
     assert "worker process died" in got[2]
+
+
+def test_check_view_on_dask_gives_the_serial_findings(cluster, tmp_path):
+    dispersed.generate_dispersions(tmp_path / "set", 2, times=(60.0, 75.0, 120.0, 125.0))
+    m = str(tmp_path / "set" / "manifest.yaml")
+    serial = CliRunner().invoke(main, ["check", "--manifest", m, "--json"])
+    dask = CliRunner().invoke(main, ["check", "--manifest", m, "--json", "--scheduler", cluster])
+    assert dask.exit_code == serial.exit_code, dask.output
+    assert json.loads(dask.stdout) == json.loads(serial.stdout)

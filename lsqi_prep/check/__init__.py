@@ -109,6 +109,7 @@ def run_checks(
     manifest: PathLike | None = None,
     config: PathLike | CheckConfig | None = None,
     progress=None,
+    engine=None,
 ) -> CheckReport:
     """Check mode-set files, tables and (with a manifest) a model set.
 
@@ -124,6 +125,9 @@ def run_checks(
         ``progress(done, total, what, stage)`` as a dispersed manifest's dispersions are read
         (stage ``"check"``) and around a joint gridpoint choice (``"choose"``), as
         :data:`lsqi_prep.dispersions.batch.Progress`.
+    engine : optional
+        Where a dispersed manifest's dispersions are read and compared
+        (:func:`lsqi_prep.dispersions.engines.make_engine`; default: this process).
 
     Returns
     -------
@@ -158,7 +162,7 @@ def run_checks(
             _check_manifest(man.for_dispersion(man.dispersions.nominal), out, cfg)
         except LsqiError:
             pass  # the dispersion view reports the nominal as failed
-        view = dispersion_view(man, cfg, progress)
+        view = dispersion_view(man, cfg, progress, engine)
         report_dispersions(view, out, cfg, str(man.path))
     elif man is not None:
         _check_manifest(man, out, cfg)

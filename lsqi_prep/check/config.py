@@ -81,6 +81,12 @@ class CheckConfig:
     severity: Mapping
     source: str = "defaults"
 
+    def __reduce__(self):
+        # Picklable (a dispersed check's tasks carry it to worker processes): the read-only
+        # sections travel as dicts and are made read-only again.
+        parts = (self.modes, self.gridpoints, self.modelset, self.factors, self.severity)
+        return _rebuild, (*map(dict, parts), self.source)
+
     def factor_thresholds(self) -> dict[str, float]:
         """The thresholds in the form :meth:`lsqi_prep.gsvd.FactorChecks.findings` takes."""
         th = dict(self.factors)
@@ -159,6 +165,11 @@ def _parse(data, lines, name: str, *, complete: bool) -> dict:
             )
     out["severity"] = dict(sev)
     return out
+
+
+def _rebuild(modes, gridpoints, modelset, factors, severity, source) -> CheckConfig:
+    parts = (modes, gridpoints, modelset, factors, severity)
+    return CheckConfig(*map(MappingProxyType, parts), source=source)
 
 
 def load_config(source: str | os.PathLike | None = None) -> CheckConfig:

@@ -16,12 +16,16 @@ subspaces), which gives per nominal mode the frequency it has in each dispersion
   every transition of every dispersion, the worst over the set per transition;
 - MD007: a dispersion that cannot be read or prepared.
 
-Models are read one dispersion at a time (each file once); only the nominal's models and a few
-numbers per dispersion are kept.  Under a joint selection (``method: auto`` with
+Each dispersion is one task (:func:`view_dispersion`) on any engine of
+:mod:`lsqi_prep.dispersions.engines`, the command's own process by default: it reads the
+dispersion's files once and returns a few numbers a model; a process that runs tasks reads the
+nominal's models once and keeps them.  Under a joint selection (``method: auto`` with
 ``dispersions.gridpoints: joint``) the selection's sample is read first and its candidate rows
-kept, as a build keeps them, until the points are chosen
+come back, as a build's selection does it, until the points are chosen
 (:func:`lsqi_prep.gridpoints.plan.choose_jointly`, the build's own); the sample's forecasts are
-made then, and every later dispersion's at those points.
+made from those rows then (:func:`forecast_held`), and every later dispersion's at those points.
+What the tasks found is put together in the manifest's order, so the view is the same on every
+engine.
 """
 
 from __future__ import annotations
@@ -31,6 +35,8 @@ import time
 
 import numpy as np
 
+from ..dispersions.engines import SerialEngine
+from ..dispersions.tasks import Settings, coordinator_settings, running
 from ..errors import LsqiError
 from ..factors import factor_model
 from ..gridpoints.plan import choose_jointly, plan_fit
@@ -115,7 +121,10 @@ def _model_inputs(man: Manifest, prepared, given=None, points=None) -> dict:
     return out
 
 
-def _forecast(view: DispersionView, man: Manifest, inputs: dict, d, cfg: CheckConfig) -> None:
+def _forecasts(man: Manifest, inputs: dict, cfg: CheckConfig) -> dict:
+    """Per transition ``(from, to)``: one dispersion's ``pinv_v``, ``pinv_t`` and
+    ``residual`` (transitions whose models cannot be factored or forecast are left out)."""
+    out = {}
     for t in man.transitions:
         a, b = inputs[t.from_], inputs[t.to]
         if a.record is None or b.record is None:
@@ -124,20 +133,180 @@ def _forecast(view: DispersionView, man: Manifest, inputs: dict, d, cfg: CheckCo
             fc = energy_forecast(a, b, cfg, (t.energy_retention_v, t.energy_retention_t))
         except LsqiError:
             continue
-        worst = view.forecasts.setdefault((t.from_, t.to), {})
-        for key, value in (("pinv_v", fc.pinv_v), ("pinv_t", fc.pinv_t), ("residual", fc.residual)):
-            if np.isfinite(value) and value > worst.get(key, -np.inf):
-                worst[key], worst[f"{key}_dispersion"] = float(value), d
+        out[t.from_, t.to] = {"pinv_v": fc.pinv_v, "pinv_t": fc.pinv_t, "residual": fc.residual}
+    return out
+
+
+def _worst(view: DispersionView, d, forecasts: dict) -> None:
+    """Fold one dispersion's forecasts into the view's worst per transition."""
+    for key, values in forecasts.items():
+        worst = view.forecasts.setdefault(key, {})
+        for name, value in values.items():
+            if np.isfinite(value) and value > worst.get(name, -np.inf):
+                worst[name], worst[f"{name}_dispersion"] = float(value), d
         worst["n"] = worst.get("n", 0) + 1
 
 
-def dispersion_view(man: Manifest, cfg: CheckConfig, progress=None) -> DispersionView | None:
+# ------------------------------------------------------------------- per-dispersion tasks
+@dataclasses.dataclass(frozen=True)
+class ViewTask:
+    """One dispersion of the view, for any engine (:mod:`lsqi_prep.dispersions.engines`).
+
+    Attributes
+    ----------
+    manifest : Manifest
+        The whole set's.
+    dispersion : int or str
+    config : CheckConfig
+    given : (list of int, dict) or None
+        The jointly chosen points the forecasts fit at (None: the manifest's own).
+    stage : str
+        ``"sample"``: a dispersion of a joint selection's sample, read before the points are
+        chosen: its candidate rows come back instead of forecasts; ``"forecast"``: forecasts
+        at the manifest's or the given points; ``"track"``: no forecasts (the joint points
+        could not be chosen).
+    settings : Settings
+    """
+
+    manifest: Manifest
+    dispersion: object
+    config: CheckConfig
+    given: tuple | None
+    stage: str
+    settings: Settings
+
+
+@dataclasses.dataclass(frozen=True)
+class ViewResult:
+    """What a :class:`ViewTask` found: a few numbers a model (and, for a sample dispersion,
+    the candidate rows its forecasts are made from once the points are chosen).
+
+    Attributes
+    ----------
+    dispersion : int or str
+    failed : str or None
+        Why the dispersion could not be read or prepared.
+    frequency_hz, mac : list of (k,) float64
+        Per model, as :attr:`DispersionView.frequency_hz` rows.
+    swaps : list of (str, list of int)
+    unmatched : list of (str, int, float or None, str)
+    forecasts : dict
+        As :func:`_forecasts` gives them.
+    held : (list of PreparedModel, list of (n,) int64) or None
+        A sample dispersion's fit rows and each model's points at the pool.
+    """
+
+    dispersion: object
+    failed: str | None = None
+    frequency_hz: list = dataclasses.field(default_factory=list)
+    mac: list = dataclasses.field(default_factory=list)
+    swaps: list = dataclasses.field(default_factory=list)
+    unmatched: list = dataclasses.field(default_factory=list)
+    forecasts: dict = dataclasses.field(default_factory=dict)
+    held: tuple | None = None
+
+
+#: The nominal's manifest and prepared models of the last set a process compared with (a
+#: worker reads them once for all its dispersions; the coordinator's own read serves a serial
+#: view).
+_NOMINAL: dict = {}
+
+
+def _nominal(man: Manifest):
+    key = (str(man.path), man.sha256, man.dispersions.nominal)
+    if key not in _NOMINAL:
+        _NOMINAL.clear()
+        nominal_man = man.for_dispersion(man.dispersions.nominal)
+        _NOMINAL[key] = (nominal_man, load_models(nominal_man))
+    return _NOMINAL[key]
+
+
+def view_dispersion(task: ViewTask) -> ViewResult:
+    """Read one dispersion and compare it with the nominal (never raises for bad input: a
+    dispersion that cannot be read or prepared is ``failed``)."""
+    d, cfg = task.dispersion, task.config
+    with running(task.settings):
+        try:
+            _, nominal = _nominal(task.manifest)
+            dman = task.manifest.for_dispersion(d)
+            prepared = load_models(dman)
+        except (LsqiError, OSError, UnicodeDecodeError) as e:
+            return ViewResult(d, failed=str(e))
+        res = ViewResult(d)
+        for nom, pm in zip(nominal, prepared, strict=True):
+            rigid_n = np.isin(nom.modes.mode_ids, nom.info.get("rigid_modes", []))
+            rigid_d = np.isin(pm.modes.mode_ids, pm.info.get("rigid_modes", []))
+            tr = track_modes(nom.modes, pm.modes, rigid_n, rigid_d, cfg)
+            f, mac = _matches(tr, nom.modes, pm.modes)
+            res.frequency_hz.append(f)
+            res.mac.append(mac)
+            for i in tr.lost:
+                if not rigid_n[i]:
+                    best, what = _best_match(tr, i, nom.modes, pm.modes)
+                    res.unmatched.append((nom.spec.name, int(nom.modes.mode_ids[i]), best, what))
+            if tr.swapped:
+                ids = nom.modes.mode_ids
+                involved = sorted({int(ids[p[0]]) for s in tr.swapped for p in s})
+                res.swaps.append((nom.spec.name, involved))
+        if task.stage == "sample":
+            rows = [fit_rows(dman, pm) for pm in prepared]
+            return dataclasses.replace(res, held=(rows, [pm.modes.point_ids for pm in prepared]))
+        if task.stage == "forecast":
+            try:
+                inputs = _model_inputs(dman, prepared, task.given)
+                res = dataclasses.replace(res, forecasts=_forecasts(dman, inputs, cfg))
+            except LsqiError:
+                pass  # the model-set checks of the model report it
+        return res
+
+
+@dataclasses.dataclass(frozen=True)
+class HeldTask:
+    """The forecasts of a joint selection's sample dispersion at the chosen points, from the
+    candidate rows it was read into (each file read once)."""
+
+    manifest: Manifest
+    dispersion: object
+    config: CheckConfig
+    given: tuple
+    held: tuple
+    settings: Settings
+
+
+def forecast_held(task: HeldTask) -> dict:
+    """:func:`_forecasts` of a sample dispersion from its held rows ({} when its models
+    cannot be planned at the points)."""
+    with running(task.settings):
+        dman = task.manifest.for_dispersion(task.dispersion)
+        rows, points = task.held
+        try:
+            return _forecasts(dman, _model_inputs(dman, rows, task.given, points), task.config)
+        except LsqiError:
+            return {}
+
+
+def _lost_view(task, message: str) -> ViewResult:
+    return ViewResult(task.dispersion, failed=message)
+
+
+def _lost_forecast(task, message: str) -> dict:
+    return {}
+
+
+def dispersion_view(
+    man: Manifest, cfg: CheckConfig, progress=None, engine=None, settings=None
+) -> DispersionView | None:
     """Compare every dispersion of ``man`` with its nominal (None when the nominal itself
     cannot be read: ``failed`` then says why, through :func:`report_dispersions`).
 
+    The dispersions are read and compared by ``engine`` (default: this process, one after the
+    other; any engine of :mod:`lsqi_prep.dispersions.engines`), and what they found is put
+    together in the manifest's order, so the view is the same on every engine.
     ``progress(done, total, what, stage)`` is called after each dispersion is read (stage
     ``"check"``) and before and after a joint gridpoint choice (``"choose"``)."""
     spec = man.dispersions
+    engine = SerialEngine() if engine is None else engine
+    settings = coordinator_settings() if settings is None else settings
     count = [0]
 
     def tried(d, ok: bool) -> None:
@@ -147,9 +316,8 @@ def dispersion_view(man: Manifest, cfg: CheckConfig, progress=None) -> Dispersio
             progress(count[0], len(spec.ids), f"dispersion {d}: {what}", "check")
 
     try:
-        nominal_man = man.for_dispersion(spec.nominal)
-        nominal = load_models(nominal_man)
-    except (LsqiError, OSError) as e:
+        nominal_man, nominal = _nominal(man)
+    except (LsqiError, OSError, UnicodeDecodeError) as e:
         view = DispersionView([], {}, {})
         view.failed[spec.nominal] = str(e)
         tried(spec.nominal, False)
@@ -160,96 +328,76 @@ def dispersion_view(man: Manifest, cfg: CheckConfig, progress=None) -> Dispersio
         {pm.spec.name: pm.modes.mode_ids for pm in nominal},
         {pm.spec.name: pm.modes.frequencies_hz for pm in nominal},
     )
-    joint = man.chooses_jointly()
-    sample = spec.selection_sample() if joint else ()
-    # A joint selection's sample as it is read: dispersion -> (its fit rows, its points at the
-    # pool, its manifest), kept until every dispersion of the sample has been tried.
-    held: dict = {}
-    unread = set(sample)
+    results: dict = {}
+    forecasts: dict = {}
+
+    def run(tasks) -> None:
+        for task, res in engine.map(view_dispersion, tasks, lost=_lost_view):
+            results[task.dispersion] = res
+            tried(task.dispersion, res.failed is None)
+
+    def view_task(d, stage, given=None):
+        return ViewTask(man, d, cfg, given, stage, settings)
+
     given = None
-
-    def forecast(d, dman, prepared, points=None) -> None:
-        if joint and given is None:
-            return  # the joint points could not be chosen: a build of the set fails the same way
-        try:
-            _forecast(view, dman, _model_inputs(dman, prepared, given, points), d, cfg)
-        except LsqiError:
-            pass  # the model-set checks of the model report it
-
-    def sampled(d, dman=None, prepared=None) -> None:
-        """Keep a dispersion of the sample (None when it could not be read); once the whole
-        sample is tried, choose the points and forecast the sample at them."""
-        nonlocal given
-        if prepared is not None:
-            points = [pm.modes.point_ids for pm in prepared]
-            held[d] = ([fit_rows(dman, pm) for pm in prepared], points, dman)
-        unread.discard(d)
-        if unread or not held:
-            return
+    first: list = []
+    if man.chooses_jointly():
+        # The sample first, so that the points are chosen before the other dispersions are
+        # read; its candidate rows are kept until then, as a build's selection keeps them.
+        sample = spec.selection_sample()
+        first = [d for d in sample if d != spec.nominal]
+        run(view_task(d, "sample") for d in first)
+        rows = [fit_rows(nominal_man, pm) for pm in nominal]
+        held = {spec.nominal: (rows, [pm.modes.point_ids for pm in nominal])}
+        held.update({d: results[d].held for d in first if results[d].failed is None})
         if progress is not None:
             models = sum(len(v[0]) for v in held.values())
             what = f"choosing jointly over {models} models of {len(held)} dispersions"
             progress(0, 1, f"gridpoints: {what}", "choose")
         t0 = time.perf_counter()
         try:
-            given, view.gridpoints = choose_jointly(man, {k: v[:2] for k, v in held.items()})
+            given, view.gridpoints = choose_jointly(man, {k: held[k] for k in sample if k in held})
         except LsqiError:
-            pass  # no joint points, so no forecasts (see forecast)
+            pass  # no joint points, so no forecasts: a build of the set fails the same way
         if progress is not None:
             done = "chosen" if given is not None else "not chosen"
             progress(1, 1, f"gridpoints: {done} in {time.perf_counter() - t0:.1f} s", "choose")
-        for k, (fit, points, kman) in held.items():
-            forecast(k, kman, fit, points)
+        if given is not None:
+            held_tasks = [HeldTask(man, d, cfg, given, held[d], settings) for d in held]
+            for task, fc in engine.map(forecast_held, held_tasks, lost=_lost_forecast):
+                forecasts[task.dispersion] = fc
         held.clear()
-
-    if joint:
-        sampled(spec.nominal, nominal_man, nominal)
+        for d in first:
+            if results[d].failed is None:
+                results[d] = dataclasses.replace(results[d], held=None)
     else:
-        forecast(spec.nominal, nominal_man, nominal)
-    rows: dict = {}
-    # The sample first, so that the points are chosen before the other dispersions are read.
-    first = [d for d in sample if d != spec.nominal]
-    early = set(first)
-    for d in first + [d for d in spec.ids[1:] if d not in early]:
         try:
-            dman = man.for_dispersion(d)
-            prepared = load_models(dman)
-        except (LsqiError, OSError) as e:
-            view.failed[d] = str(e)
-            tried(d, False)
-            if d in unread:
-                sampled(d)
+            inputs = _model_inputs(nominal_man, nominal)
+            forecasts[spec.nominal] = _forecasts(nominal_man, inputs, cfg)
+        except LsqiError:
+            pass  # the model-set checks of the nominal report it
+    early = set(first)
+    stage = "forecast" if given is not None or not man.chooses_jointly() else "track"
+    run(view_task(d, stage, given) for d in spec.ids[1:] if d not in early)
+
+    # Put together in the manifest's order (the same view whatever order results came in).
+    for d in spec.ids:
+        if d in forecasts:
+            _worst(view, d, forecasts[d])
+        res = results.get(d)
+        if res is None:
             continue
-        tried(d, True)
-        f_rows, m_rows = [], []
-        for nom, pm in zip(nominal, prepared, strict=True):
-            rigid_n = np.isin(nom.modes.mode_ids, nom.info.get("rigid_modes", []))
-            rigid_d = np.isin(pm.modes.mode_ids, pm.info.get("rigid_modes", []))
-            tr = track_modes(nom.modes, pm.modes, rigid_n, rigid_d, cfg)
-            f, mac = _matches(tr, nom.modes, pm.modes)
-            for i in tr.lost:
-                if not rigid_n[i]:
-                    best, what = _best_match(tr, i, nom.modes, pm.modes)
-                    mode = int(nom.modes.mode_ids[i])
-                    view.unmatched.append((d, nom.spec.name, mode, best, what))
-            f_rows.append(f)
-            m_rows.append(mac)
-            if tr.swapped:
-                ids = nom.modes.mode_ids
-                involved = sorted({int(ids[p[0]]) for s in tr.swapped for p in s})
-                view.swaps.append((d, nom.spec.name, involved))
-        rows[d] = (f_rows, m_rows)
-        if d in unread:
-            sampled(d, dman, prepared)
-        else:
-            forecast(d, dman, prepared)
-    view.dispersions = [d for d in spec.ids[1:] if d in rows]
-    view.swaps.sort(key=lambda sw: spec.ids.index(sw[0]))  # in the manifest's order
-    view.unmatched.sort(key=lambda u: spec.ids.index(u[0]))
+        if res.failed is not None:
+            view.failed[d] = res.failed
+            continue
+        _worst(view, d, res.forecasts)
+        view.swaps.extend((d, name, involved) for name, involved in res.swaps)
+        view.unmatched.extend((d, *u) for u in res.unmatched)
+    view.dispersions = [d for d in spec.ids[1:] if d in results and results[d].failed is None]
     k = {name: ids.size for name, ids in view.mode_ids.items()}
     for j, (name, _) in enumerate(view.models):
-        f = [rows[d][0][j] for d in view.dispersions]
-        m = [rows[d][1][j] for d in view.dispersions]
+        f = [results[d].frequency_hz[j] for d in view.dispersions]
+        m = [results[d].mac[j] for d in view.dispersions]
         view.frequency_hz[name] = np.array(f).reshape(-1, k[name])
         view.mac[name] = np.array(m).reshape(-1, k[name])
     return view

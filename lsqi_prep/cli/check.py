@@ -46,10 +46,25 @@ from ._common import guarded, refuse_overwriting_inputs, set_progress
     help="Dispersed manifest: progress on stderr as its dispersions are read (default: a bar "
     "when stderr is a terminal, else none; --progress: plain periodic lines otherwise).",
 )
+@click.option(
+    "--jobs",
+    "-j",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Dispersed manifest: worker processes that read and compare the dispersions "
+    "(default 1: this process; each worker first reads the nominal, so more pay off on "
+    "large sets).",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDRESS",
+    help="Dispersed manifest: read and compare the dispersions on this Dask cluster.",
+)
 @click.option("--strict", is_flag=True, help="Warnings fail the check too.")
 @click.option("--quiet", "-q", is_flag=True, help="Leave info findings out of the text report.")
 @guarded
-def check(files, manifest, config, as_json, junit, plot, progress, strict, quiet):
+def check(files, manifest, config, as_json, junit, plot, progress, jobs, scheduler, strict, quiet):
     """Check mode-set files, tables and model sets; never changes them.
 
     Exit status: 0 no errors, 1 errors found (or warnings, with --strict), 2 bad usage or
@@ -65,7 +80,19 @@ def check(files, manifest, config, as_json, junit, plot, progress, strict, quiet
     shown = None
     if man is not None and man.dispersions is not None and (progress or terminal):
         shown = set_progress(terminal) if progress is not False else None
-    report = run_checks(files, manifest=man, config=config, progress=shown)
+    dispersed = man is not None and man.dispersions is not None
+    if not dispersed and (jobs is not None or scheduler is not None):
+        raise click.UsageError("--jobs, --scheduler: only with a dispersed --manifest")
+    engine = None
+    if dispersed:
+        from ..dispersions.engines import make_engine
+
+        engine = make_engine(1 if jobs is None and scheduler is None else jobs, scheduler)
+    try:
+        report = run_checks(files, manifest=man, config=config, progress=shown, engine=engine)
+    finally:
+        if engine is not None:
+            engine.close()
     if plot is not None:
         from ..check.dispersion_plot import plot_dispersions
 

@@ -20,6 +20,7 @@ imports them and leaves both cores to the workers.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -133,10 +134,14 @@ class DispersionResult:
     gridpoints: dict | None = None
 
 
-def _limits(settings: Settings):
+@contextlib.contextmanager
+def running(settings: Settings):
+    """How every task runs: with the coordinator's BLAS thread count (threadpoolctl) and a C
+    heap that keeps what it frees (:mod:`.heap`)."""
     from threadpoolctl import threadpool_limits
 
-    return threadpool_limits(limits=settings.blas_threads, user_api="blas")
+    with threadpool_limits(limits=settings.blas_threads, user_api="blas"), reusing_heap():
+        yield
 
 
 def _input_digests(man: Manifest, known: dict) -> dict:
@@ -188,7 +193,7 @@ def build_dispersion(task: DispersionTask) -> DispersionResult:
     t0 = time.perf_counter()
     d = task.dispersion
     try:
-        with _limits(task.settings), reusing_heap():
+        with running(task.settings):
             man = task.manifest.for_dispersion(d)
             kept = _unchanged(task, man)
             if kept is not None:
@@ -259,7 +264,7 @@ def selection_models(task: DispersionTask) -> tuple | str:
     from ..load import fit_rows, load_models
 
     try:
-        with _limits(task.settings), reusing_heap():
+        with running(task.settings):
             man = task.manifest.for_dispersion(task.dispersion)
             prepared = load_models(man)
             return [fit_rows(man, pm) for pm in prepared], [pm.modes.point_ids for pm in prepared]
