@@ -850,3 +850,15 @@ def test_cli_check_jobs_only_for_a_dispersed_manifest(sample, tmp_path):
     single = load_manifest(sample / "manifest.yaml").for_dispersion(0)
     r = CliRunner().invoke(main, ["check", str(single.models[0].source), "--jobs", "2"])
     assert r.exit_code == 2 and "only with a dispersed --manifest" in r.output
+
+
+def test_check_view_lets_go_of_the_nominal(sample):
+    from lsqi_prep.check import dispersions
+
+    run_checks(manifest=sample / "manifest.yaml")
+    assert dispersions._NOMINAL == {}
+    engine = SerialEngine()
+    run_checks(manifest=sample / "manifest.yaml", engine=engine)
+    assert len(dispersions._NOMINAL) == 1  # the caller's engine: kept until it closes
+    engine.close()
+    assert dispersions._NOMINAL == {}

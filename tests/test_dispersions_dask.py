@@ -181,3 +181,31 @@ def test_check_view_on_dask_gives_the_serial_findings(cluster, tmp_path):
     dask = CliRunner().invoke(main, ["check", "--manifest", m, "--json", "--scheduler", cluster])
     assert dask.exit_code == serial.exit_code, dask.output
     assert json.loads(dask.stdout) == json.loads(serial.stdout)
+
+
+# Defined outside any importable module, so that it travels to the workers by value.
+_NS = {"__name__": "__main__"}
+exec(
+    "def kept():\n    from lsqi_prep.check import dispersions\n"
+    "    return len(dispersions._NOMINAL)\n",
+    _NS,
+)
+_kept = _NS["kept"]
+
+
+def test_workers_let_go_of_the_nominal_when_the_engine_closes(cluster, tmp_path):
+    """Dask's workers outlive the command: what the check's tasks keep there (the nominal's
+    models) is let go of when the engine closes."""
+    from lsqi_prep.check import run_checks
+
+    dispersed.generate_dispersions(tmp_path / "set", 2, times=(60.0, 75.0, 120.0, 125.0))
+    engine = DaskEngine(cluster)
+    try:
+        run_checks(manifest=tmp_path / "set" / "manifest.yaml", engine=engine)
+        with distributed.Client(cluster, timeout=START_TIMEOUT) as client:
+            assert sorted(client.run(_kept).values()) in ([0, 1], [1, 1])
+            assert max(client.run(_kept).values()) == 1
+    finally:
+        engine.close()
+    with distributed.Client(cluster, timeout=START_TIMEOUT) as client:
+        assert set(client.run(_kept).values()) == {0}

@@ -36,7 +36,7 @@ import time
 import numpy as np
 
 from ..dispersions.engines import SerialEngine
-from ..dispersions.tasks import Settings, coordinator_settings, running
+from ..dispersions.tasks import Settings, coordinator_settings, keeps, running
 from ..errors import LsqiError
 from ..factors import factor_model
 from ..gridpoints.plan import choose_jointly, plan_fit
@@ -210,6 +210,7 @@ class ViewResult:
 #: worker reads them once for all its dispersions; the coordinator's own read serves a serial
 #: view).
 _NOMINAL: dict = {}
+keeps(_NOMINAL.clear)
 
 
 def _nominal(man: Manifest):
@@ -304,8 +305,13 @@ def dispersion_view(
     together in the manifest's order, so the view is the same on every engine.
     ``progress(done, total, what, stage)`` is called after each dispersion is read (stage
     ``"check"``) and before and after a joint gridpoint choice (``"choose"``)."""
+    if engine is None:
+        engine = SerialEngine()
+        try:
+            return dispersion_view(man, cfg, progress, engine, settings)
+        finally:
+            engine.close()  # lets go of the nominal's models it kept
     spec = man.dispersions
-    engine = SerialEngine() if engine is None else engine
     settings = coordinator_settings() if settings is None else settings
     count = [0]
 

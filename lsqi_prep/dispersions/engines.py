@@ -60,7 +60,10 @@ class SerialEngine:
         return []
 
     def close(self) -> None:
-        pass
+        """Let go of what the tasks kept in this process (:func:`.tasks.release`)."""
+        from .tasks import release
+
+        release()
 
 
 class ProcessEngine:
@@ -248,8 +251,14 @@ class DaskEngine:
         ]
 
     def close(self) -> None:
+        """Have every worker let go of what the tasks kept there (:func:`.tasks.release`:
+        the workers outlive the command), then disconnect."""
         for fut in self._warm:
             fut.release()
+        try:
+            self._client.run(_release_worker)
+        except Exception:  # a worker gone or unreachable keeps nothing of ours
+            pass
         self._client.close()
 
 
@@ -289,6 +298,12 @@ def _prepare_worker() -> str | None:
     except ValueError:  # not in a worker
         return None
     return str(dask.config.get("distributed.worker.profile.interval")) if on else None
+
+
+def _release_worker() -> None:
+    from .tasks import release
+
+    release()
 
 
 def make_engine(jobs: int | None = None, scheduler: str | None = None):

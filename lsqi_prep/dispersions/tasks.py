@@ -134,6 +134,23 @@ class DispersionResult:
     gridpoints: dict | None = None
 
 
+#: What tasks keep in the process that runs them from one task to the next (a check's nominal
+#: models), as functions that let it go: an engine calls :func:`release` where its tasks ran
+#: when it closes, so that a long-lived worker (Dask's) does not hold a set's models after it.
+_KEPT: list = []
+
+
+def keeps(forget) -> None:
+    """Register ``forget()``, which lets go of something tasks keep in their process."""
+    _KEPT.append(forget)
+
+
+def release() -> None:
+    """Let go of everything tasks keep in this process (see :func:`keeps`)."""
+    for forget in _KEPT:
+        forget()
+
+
 @contextlib.contextmanager
 def running(settings: Settings):
     """How every task runs: with the coordinator's BLAS thread count (threadpoolctl) and a C
