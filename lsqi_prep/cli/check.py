@@ -76,13 +76,12 @@ def check(files, manifest, config, as_json, junit, plot, progress, jobs, schedul
     refuse_overwriting_inputs(plot, inputs + list(man.inputs() if man else ()), "--plot")
     if plot is not None and (man is None or man.dispersions is None):
         raise click.UsageError("--plot: only with a dispersed --manifest")
-    terminal = sys.stderr.isatty()
-    shown = None
-    if man is not None and man.dispersions is not None and (progress or terminal):
-        shown = set_progress(terminal) if progress is not False else None
     dispersed = man is not None and man.dispersions is not None
     if not dispersed and (jobs is not None or scheduler is not None):
         raise click.UsageError("--jobs, --scheduler: only with a dispersed --manifest")
+    terminal = sys.stderr.isatty()
+    show = dispersed and progress is not False and (progress or terminal)
+    shown = set_progress(terminal) if show else None
     engine = None
     if dispersed:
         from ..dispersions.engines import make_engine

@@ -126,8 +126,8 @@ def joint_gridpoints(man: Manifest, engine, settings: Settings, progress: Progre
             "gridpoints: no dispersion of the selection sample could be read: "
             + "; ".join(f"{d}: {m}" for d, m in failures.items())
         )
-    models = sum(len(fit) for fit, _ in read.values())
     if progress is not None:
+        models = sum(len(fit) for fit, _ in read.values())
         what = f"choosing jointly over {models} models of {len(read)} dispersions"
         progress(0, 1, f"gridpoints: {what}", "choose")
     t0 = time.perf_counter()
