@@ -28,17 +28,19 @@ them): a checkout run with ``PYTHONDONTWRITEBYTECODE=1`` would otherwise compile
 it imports at every start, a cost no user's command has (``benchmarks/run.py`` does the same
 for all of ``make bench``).
 
-Every timed command runs ``REPEAT`` times, the engines taking turns, and the figures are the
-medians.  Beside the engines, the same work split into two independent ``--jobs 1`` commands
-(the first and the second half of the dispersions) run at the same time gives what two cores
-of this machine deliver on this work with no coordination at all: the ceiling any two-worker
-engine can reach here (two processes of this kind share memory bandwidth and caches, and a
-virtual machine's cores may be shared with its neighbours).  The 1-worker command over one
-dispersion, in the same turns, gives the part of a command that no engine spreads over workers
-(interpreter start, imports, the manifest, the first use of the build, the index: the
-one-dispersion command less one dispersion's share of the whole set's), and with it the bound
-a two-worker command has with that fixed cost even on a machine whose two cores never slow
-each other (Amdahl's law).  Set ``LSQI_BENCH_QUICK=1`` for a 20-model set run once.
+Every timed command runs ``REPEAT`` times, the engines taking turns (the pool right after the
+1-worker command, Dask right after the pool), and the figures are the medians; each ratio is the
+median of the rounds' own ratios, so that a change of the machine's pace between rounds does not
+enter it. Beside the engines, the same work split into two independent ``--jobs 1`` commands
+(the first and the second half of the dispersions) run at the same time gives what two cores of
+this machine deliver on this work with no coordination at all: the ceiling any two-worker engine
+can reach here (two processes of this kind share memory bandwidth and caches, and a virtual
+machine's cores may be shared with its neighbours). The 1-worker command over one dispersion, in
+the same turns, gives the part of a command that no engine spreads over workers (interpreter
+start, imports, the manifest, the first use of the build, the index: the one-dispersion command
+less one dispersion's share of the whole set's), and with it the bound a two-worker command has
+with that fixed cost even on a machine whose two cores never slow each other (Amdahl's law). Set
+``LSQI_BENCH_QUICK=1`` for a 20-model set run once.
 """
 
 from __future__ import annotations
@@ -374,6 +376,10 @@ def run() -> dict:
             commands["dask 2 workers"] = lambda: _command(
                 fixed, tmp / "dask", "--scheduler", address
             )
+        # Each ratio below compares commands that ran one after the other in a round.
+        order = ["1 worker", "2 workers", "dask 2 workers", "1 worker, one dispersion"]
+        order += [name for name in commands if name not in order]
+        commands = {name: commands[name] for name in order if name in commands}
         try:
             for _ in range(REPEAT):  # the engines take turns, the readers with them
                 reads.append(statistics.median(_reader_times(fixed)))
@@ -406,18 +412,27 @@ def run() -> dict:
         if r["failed"]:
             figures[f"{name}: failed"] = r["failed"]
     one, two = runs["1 worker"], runs["2 workers"]
-    ceiling = runs["two 1-worker commands on halves at once"]
-    figures["2 workers / 1 worker (aim >= 1.7)"] = one["seconds"] / two["seconds"]
+
+    def paired(a: str, b: str) -> list[float]:
+        """Per round, command ``b``'s seconds over command ``a``'s (a speed-up of a over b)."""
+        return [y["seconds"] / x["seconds"] for x, y in zip(samples[a], samples[b], strict=True)]
+
+    # Each ratio is the median of the rounds' own ratios (the two commands ran one after the
+    # other), so that a change of the machine's pace between rounds does not enter it.
+    rounds = paired("2 workers", "1 worker")
+    figures["2 workers / 1 worker (aim >= 1.7)"] = statistics.median(rounds)
+    figures["  its rounds"] = ", ".join(f"{x:.2f}" for x in rounds)
     # Above 1 when the 1-worker command's own threads (the inputs' SHA-256 beside the parsing)
     # already use some of the second core.
     figures["1 worker: cores the command keeps busy (its CPU seconds / wall seconds)"] = (
         one["cpu_s"] / one["seconds"]
     )
+    halves = "two 1-worker commands on halves at once"
     figures["two halves at once / 1 worker (this machine's ceiling for 2 workers)"] = (
-        one["seconds"] / ceiling["seconds"]
+        statistics.median(paired(halves, "1 worker"))
     )
-    figures["2 workers / two halves at once (the pool's own efficiency)"] = (
-        ceiling["seconds"] / two["seconds"]
+    figures["2 workers / two halves at once (the pool's own efficiency)"] = statistics.median(
+        paired("2 workers", halves)
     )
     # What no engine spreads over workers: the 1-worker command's time less its dispersions'
     # share (interpreter, imports, the manifest, each process's first use of the build, the
@@ -440,9 +455,9 @@ def run() -> dict:
         "seconds"
     ] / (start + busy * (one["seconds"] - start) / 2)
     if "dask 2 workers" in runs:
-        figures["dask / process pool (aim >= 0.85)"] = (
-            two["seconds"] / runs["dask 2 workers"]["seconds"]
-        )
+        rounds = paired("dask 2 workers", "2 workers")
+        figures["dask / process pool (aim >= 0.85)"] = statistics.median(rounds)
+        figures["  its rounds (dask)"] = ", ".join(f"{x:.2f}" for x in rounds)
     per_model = one["seconds"] / n
     figures["per-model cost, 1-worker command (start-up included), ms"] = per_model * 1e3
     figures["reader time of its files, median ms"] = statistics.median(reads) * 1e3
@@ -450,7 +465,7 @@ def run() -> dict:
     # pace between rounds does not enter the ratio.
     ratios = [r["seconds"] / n / t for r, t in zip(samples["1 worker"], reads, strict=True)]
     figures["per-model cost / reader time (aim <= 1.5)"] = statistics.median(ratios)
-    figures["  per round"] = ", ".join(f"{x:.2f}" for x in ratios)
+    figures["  its rounds (per model)"] = ", ".join(f"{x:.2f}" for x in ratios)
     figures["tables bit-identical across engines"] = same
     figures[
         f"coordinator peak RSS MiB, 2 workers, {DISPERSIONS // 2} / {DISPERSIONS} dispersions"
@@ -465,17 +480,19 @@ def run() -> dict:
     if profiled is not None:
         pool_s, dask_s = profiled
         figures["dask 2 workers with Dask's statistical profiler on (its default): models/s"] = (
-            n / dask_s
+            n / statistics.median(dask_s)
         )
-        figures["  / process pool in the same rounds"] = pool_s / dask_s
+        rounds = [p / d for p, d in zip(pool_s, dask_s, strict=True)]
+        figures["  / process pool in the same rounds"] = statistics.median(rounds)
+        figures["  its rounds (dask, profiler on)"] = ", ".join(f"{x:.2f}" for x in rounds)
     figures["load average after"] = os.getloadavg()[0]
     return figures
 
 
-def _with_the_profiler(manifest: Path, tmp: Path) -> tuple[float, float] | None:
-    """Median seconds of the process pool and of a cluster whose workers run Dask's
-    statistical profiler (Dask's default), taking turns (``REPEAT`` rounds): what a user gets
-    who starts the workers as they come."""
+def _with_the_profiler(manifest: Path, tmp: Path) -> tuple[list, list] | None:
+    """Seconds of the process pool and of a cluster whose workers run Dask's statistical
+    profiler (Dask's default), one after the other in each of ``REPEAT`` rounds: what a user
+    gets who starts the workers as they come."""
     cluster = _Cluster(tmp / "cluster-profiled", profiler=True)
     try:
         address = cluster.__enter__()
@@ -489,7 +506,7 @@ def _with_the_profiler(manifest: Path, tmp: Path) -> tuple[float, float] | None:
         return None
     finally:
         cluster.__exit__(None, None, None)
-    return statistics.median(pool), statistics.median(dask)
+    return pool, dask
 
 
 if __name__ == "__main__":
