@@ -306,6 +306,19 @@ class _Cluster:
             c.wait_for_workers(2, timeout=120)
         return address
 
+    def cpu_seconds(self) -> float:
+        """CPU seconds the workers have used so far (each ``dask worker`` with the process it
+        starts), from psutil, which Dask itself depends on."""
+        import psutil
+
+        total = 0.0
+        for p in self.procs[1:]:
+            proc = psutil.Process(p.pid)
+            for q in [proc, *proc.children(recursive=True)]:
+                t = q.cpu_times()
+                total += t.user + t.system
+        return total
+
     def __exit__(self, *exc):
         for p in self.procs:
             p.terminate()
@@ -373,9 +386,7 @@ def run() -> dict:
             cluster = None
             figures["dask"] = f"not run: {e}"
         else:
-            commands["dask 2 workers"] = lambda: _command(
-                fixed, tmp / "dask", "--scheduler", address
-            )
+            commands["dask 2 workers"] = lambda: _on_cluster(cluster, fixed, tmp / "dask", address)
         # Each ratio below compares commands that ran one after the other in a round.
         order = ["1 worker", "2 workers", "dask 2 workers", "1 worker, one dispersion"]
         order += [name for name in commands if name not in order]
@@ -480,11 +491,16 @@ def run() -> dict:
     if profiled is not None:
         pool_s, dask_s = profiled
         figures["dask 2 workers with Dask's statistical profiler on (its default): models/s"] = (
-            n / statistics.median(dask_s)
+            n / statistics.median(d["seconds"] for d in dask_s)
         )
-        rounds = [p / d for p, d in zip(pool_s, dask_s, strict=True)]
+        rounds = [p / d["seconds"] for p, d in zip(pool_s, dask_s, strict=True)]
         figures["  / process pool in the same rounds"] = statistics.median(rounds)
         figures["  its rounds (dask, profiler on)"] = ", ".join(f"{x:.2f}" for x in rounds)
+        off = statistics.median(r["workers_cpu_s"] for r in samples["dask 2 workers"])
+        on = statistics.median(d["workers_cpu_s"] for d in dask_s)
+        figures["dask: the workers' CPU seconds a build, profiler off / on"] = (
+            f"{off:.2f} / {on:.2f} ({on / off - 1:+.0%})"
+        )
     figures["load average after"] = os.getloadavg()[0]
     return figures
 
@@ -499,14 +515,19 @@ def _with_the_profiler(manifest: Path, tmp: Path) -> tuple[list, list] | None:
         pool, dask = [], []
         for _ in range(REPEAT):
             pool.append(_command(manifest, tmp / "pool", "--jobs", "2")["seconds"])
-            dask.append(
-                _command(manifest, tmp / "dask-profiled", "--scheduler", address)["seconds"]
-            )
+            dask.append(_on_cluster(cluster, manifest, tmp / "dask-profiled", address))
     except (ImportError, RuntimeError):
         return None
     finally:
         cluster.__exit__(None, None, None)
     return pool, dask
+
+
+def _on_cluster(cluster: _Cluster, manifest: Path, out: Path, address: str) -> dict:
+    """:func:`_command` on the cluster, with the CPU seconds its workers spent on it."""
+    before = cluster.cpu_seconds()
+    result = _command(manifest, out, "--scheduler", address)
+    return {**result, "workers_cpu_s": cluster.cpu_seconds() - before}
 
 
 if __name__ == "__main__":

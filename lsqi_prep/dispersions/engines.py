@@ -234,8 +234,8 @@ class DaskEngine:
 
     def notes(self) -> list[str]:
         """A note when Dask's statistical profiler runs in the workers: it samples the stack of
-        every running task every few milliseconds, which in ``make bench`` made this tool's
-        tasks take about a quarter longer (the process pool has no such sampler)."""
+        every running task every few milliseconds, CPU time the process pool does not spend
+        (``make bench`` measures the workers' CPU time a build with it and without)."""
         intervals = [
             fut.result() for fut in self._warm if fut.status == "finished" and fut.result()
         ]
@@ -244,8 +244,8 @@ class DaskEngine:
         return [
             f"Dask's statistical profiler runs in {len(intervals)} of the {len(self._warm)} "
             f"workers (a sample of each running task's stack every {intervals[0]}), which "
-            "made the tasks of make bench's dispersed build a quarter slower; start the "
-            "workers with "
+            "costs them CPU time on every task (make bench prints how much on its dispersed "
+            "build); start the workers with "
             "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False (distributed.worker.profile."
             "enabled: false in their Dask configuration) for faster builds"
         ]
