@@ -293,16 +293,6 @@ class GridpointSpec:
         extra = IdSet(tuple(self.auto.load_path or ()) + tuple(self.auto.force))
         return self.points | extra
 
-    def chooses_jointly(self) -> bool:
-        """Whether a dispersed set's automatic gridpoints are chosen once, over the selection
-        sample, for every dispersion (``dispersions.gridpoints: joint`` with ``method: auto``
-        somewhere); False for a manifest without dispersions."""
-        return (
-            self.dispersions is not None
-            and self.dispersions.gridpoints == "joint"
-            and any(g.method == "auto" for g in self.gridpoint_specs())
-        )
-
     def reader_filter(self) -> list[int] | None:
         """The points worth reading (a reader's ``points=``), or None for every point."""
         pool = self.pool()
