@@ -360,3 +360,17 @@ def test_tall_singular_values_gram_and_tsqr_paths():
     np.testing.assert_allclose(svals_tall(x), scipy.linalg.svdvals(x), rtol=1e-10)
     bad = x @ np.diag(np.logspace(0, -7, 12))  # cond 1e7: the QR path
     np.testing.assert_allclose(svals_tall(bad), scipy.linalg.svdvals(bad), rtol=1e-9)
+
+
+def test_full_rank_factor_update_whitens_the_information():
+    """Past full rank the selected rows' factor is updated by QR, not an SVD: ``a a^T`` stays
+    the inverse of the information ``S^T S`` of every row selected, and the rank stays full."""
+    rng = np.random.default_rng(31)
+    m = _Model(rng.standard_normal((30, 2, 6)))
+    for step, i in enumerate(range(12)):
+        m.add(i, step + 1)
+        if m.phase == "full":
+            info = m.rows.T @ m.rows
+            np.testing.assert_allclose(m.a @ m.a.T @ info, np.eye(6), atol=1e-10)
+    assert m.phase == "full" and m.rank == 6 and m.factor is not None
+    assert m.rows.shape[0] == 24 and m.factor.shape == (6, 6)
