@@ -862,3 +862,29 @@ def test_check_view_lets_go_of_the_nominal(sample):
     assert len(dispersions._NOMINAL) == 1  # the caller's engine: kept until it closes
     engine.close()
     assert dispersions._NOMINAL == {}
+
+
+class _ForecastDiesOnTwo(SerialEngine):
+    """The worker making dispersion 2's forecasts from its held rows dies."""
+
+    def map(self, fn, tasks, lost=None):
+        for task in tasks:
+            died = fn.__name__ == "forecast_held" and task.dispersion == 2
+            yield task, (lost(task, "died") if died else fn(task))
+
+
+def test_check_view_reports_forecasts_a_worker_died_making(sample, tmp_path):
+    """A joint selection's sample dispersion whose forecast task is lost: MD007 says so, and
+    its tracking still counts in the spread (nothing it found is dropped silently)."""
+    manifest = _auto(sample, tmp_path, "")
+    report = run_checks(manifest=manifest, engine=_ForecastDiesOnTwo())
+    failed = [f for f in report.findings if f.code == "MD007-failed"]
+    assert [(f.model, f.message) for f in failed] == [
+        ("2", "dispersion 2: its forecasts were not made: died")
+    ]
+    assert report.dispersions.dispersions == [1, 2, 3]
+    whole = run_checks(manifest=manifest)
+    n = {k: w["n"] for k, w in whole.dispersions.forecasts.items()}
+    assert {k: w["n"] for k, w in report.dispersions.forecasts.items()} == {
+        k: v - 1 for k, v in n.items()
+    }

@@ -290,8 +290,8 @@ def _lost_view(task, message: str) -> ViewResult:
     return ViewResult(task.dispersion, failed=message)
 
 
-def _lost_forecast(task, message: str) -> dict:
-    return {}
+def _lost_forecast(task, message: str) -> str:
+    return message  # dispersion_view reports it (MD007); the dispersion's tracking stands
 
 
 def dispersion_view(
@@ -347,7 +347,8 @@ def dispersion_view(
 
     given = None
     first: list = []
-    if man.chooses_jointly():
+    joint = man.chooses_jointly()
+    if joint:
         # The sample first, so that the points are chosen before the other dispersions are
         # read; its candidate rows are kept until then, as a build's selection keeps them.
         sample = spec.selection_sample()
@@ -371,7 +372,7 @@ def dispersion_view(
         if given is not None:
             held_tasks = [HeldTask(man, d, cfg, given, held[d], settings) for d in held]
             for task, fc in engine.map(forecast_held, held_tasks, lost=_lost_forecast):
-                forecasts[task.dispersion] = fc
+                forecasts[task.dispersion] = fc  # a str: why they were not made
         held.clear()
         for d in first:
             if results[d].failed is None:
@@ -383,12 +384,14 @@ def dispersion_view(
         except LsqiError:
             pass  # the model-set checks of the nominal report it
     early = set(first)
-    stage = "forecast" if given is not None or not man.chooses_jointly() else "track"
+    stage = "forecast" if given is not None or not joint else "track"
     run(view_task(d, stage, given) for d in spec.ids[1:] if d not in early)
 
     # Put together in the manifest's order (the same view whatever order results came in).
     for d in spec.ids:
-        if d in forecasts:
+        if isinstance(forecasts.get(d), str):  # its worker died: reported, tracking kept
+            view.failed[d] = f"its forecasts were not made: {forecasts[d]}"
+        elif d in forecasts:
             _worst(view, d, forecasts[d])
         res = results.get(d)
         if res is None:
