@@ -664,13 +664,21 @@ class _Clock:
         return self.now
 
 
-def test_set_progress_lines(monkeypatch, capsys):
+@pytest.fixture
+def clock(monkeypatch):
+    """The progress printer's clock, moved by hand."""
+    from lsqi_prep.cli import _common
+
+    c = _Clock()
+    monkeypatch.setattr(_common.time, "monotonic", c)
+    return c
+
+
+def test_set_progress_lines(clock, capsys):
     """Plain lines: one at each stage's end (and every ``every`` seconds), the choice's two
     lines; each stage's rate counts from the end of the one before."""
     from lsqi_prep.cli import _common
 
-    clock = _Clock()
-    monkeypatch.setattr(_common.time, "monotonic", clock)
     report = _common.set_progress(False, every=10.0)
     clock.now += 1.0
     report(1, 2, "dispersion 0: read", "check")
@@ -696,11 +704,9 @@ def test_set_progress_lines(monkeypatch, capsys):
     ]
 
 
-def test_set_progress_leaves_a_choice_out_of_the_stage_it_interrupts(monkeypatch, capsys):
+def test_set_progress_leaves_a_choice_out_of_the_stage_it_interrupts(clock, capsys):
     from lsqi_prep.cli import _common
 
-    clock = _Clock()
-    monkeypatch.setattr(_common.time, "monotonic", clock)
     report = _common.set_progress(False, every=1e9)
     clock.now += 1.0
     report(1, 2, "dispersion 0: read", "check")
@@ -714,11 +720,9 @@ def test_set_progress_leaves_a_choice_out_of_the_stage_it_interrupts(monkeypatch
     )
 
 
-def test_set_progress_bar_ends_its_line_before_the_choice(monkeypatch, capsys):
+def test_set_progress_bar_ends_its_line_before_the_choice(clock, capsys):
     from lsqi_prep.cli import _common
 
-    clock = _Clock()
-    monkeypatch.setattr(_common.time, "monotonic", clock)
     report = _common.set_progress(True)
     clock.now += 2.0
     report(1, 2, "dispersion 0: read", "sample")
