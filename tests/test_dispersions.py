@@ -23,7 +23,7 @@ from lsqi_prep.check import run_checks
 from lsqi_prep.check.config import load_config
 from lsqi_prep.check.modelset import ModelInput, energy_forecast
 from lsqi_prep.cli import main
-from lsqi_prep.dispersions import tasks
+from lsqi_prep.dispersions import batch, tasks
 from lsqi_prep.dispersions.batch import build_set, joint_gridpoints
 from lsqi_prep.dispersions.engines import ProcessEngine, SerialEngine
 from lsqi_prep.dispersions.tasks import Settings
@@ -433,6 +433,83 @@ def test_joint_gridpoints_over_a_sample_and_per_dispersion(sample, tmp_path):
     s = build_set(each, tmp_path / "b", SerialEngine(), settings=SETTINGS)
     assert s.gridpoints["selection"] == "each"
     assert all(r.gridpoints is not None and r.gridpoints["cond"] for r in s.results)
+
+
+def test_resume_keeps_a_joint_choice_whose_sample_is_unchanged(sample, tmp_path, monkeypatch):
+    work = tmp_path / "set"
+    shutil.copytree(sample, work)
+    man = load_manifest(_auto(work, tmp_path, ""))
+    out = tmp_path / "out"
+    first = build_set(man, out, SerialEngine(), settings=SETTINGS)
+    index_bytes = (out / "index.json").read_bytes()
+    tables = {d: (out / f"d{d:03d}.h5").read_bytes() for d in range(4)}
+    assert not first.gridpoints_kept
+
+    def choose_again(*args, **kwargs):
+        raise AssertionError("the joint choice was made again")
+
+    with monkeypatch.context() as m:
+        m.setattr(batch, "joint_gridpoints", choose_again)
+        # All kept, to the byte of the index; a lost table is built again at the kept choice,
+        # to the bytes of the first build (the choice read back from index.json is the same).
+        calls, progress = _recorder()
+        hashed = []
+        m.setattr(tasks, "file_sha256", lambda p: hashed.append(str(p)) or file_sha256(p))
+        again = build_set(
+            man, out, SerialEngine(), resume=True, progress=progress, settings=SETTINGS
+        )
+        assert again.gridpoints_kept and again.skipped == 4
+        assert [c[:3] for c in calls] == [("compare", i, 4) for i in range(1, 5)] + [
+            ("build", i, 4) for i in range(1, 5)
+        ]
+        # Each dispersion's inputs are hashed once (to compare the sample), each table once.
+        inputs = [k for d in json.loads(index_bytes)["dispersions"] for k in d["inputs"]]
+        assert sorted(h for h in hashed if not h.endswith(".h5")) == sorted(inputs)
+        assert len([h for h in hashed if h.endswith(".h5")]) == 4
+        assert (out / "index.json").read_bytes() == index_bytes
+        (out / "d002.h5").unlink()
+        third = build_set(man, out, SerialEngine(), resume=True, settings=SETTINGS)
+        assert [r.skipped for r in third.results] == [True, True, False, True]
+        assert (out / "d002.h5").read_bytes() == tables[2]
+        assert (out / "index.json").read_bytes() == index_bytes
+        r = CliRunner().invoke(
+            main, ["build", str(man.path), "-o", str(out), "--resume", "-j", "1", "-q"]
+        )
+        assert r.exit_code == 0, r.output
+        assert "gridpoints: the earlier build's joint choice, kept" in r.output
+
+    # What the choice depends on changes: it is made again.
+    calls = []
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return joint_gridpoints(*args, **kwargs)
+
+    monkeypatch.setattr(batch, "joint_gridpoints", counted)
+    doc = json.loads(index_bytes)
+    for name, edit in [
+        ("another version", lambda d: d.update(tool_version="0.0.0")),
+        (
+            "a choice that is not the digest's",
+            lambda d: d["gridpoints"]["chosen"]["points"].update({"t060": [101]}),
+        ),
+        ("no choice recorded", lambda d: d["gridpoints"].pop("chosen")),
+        ("another sample", lambda d: d["gridpoints"].update(over=[0, 1])),
+    ]:
+        changed = json.loads(index_bytes)
+        edit(changed)
+        (out / "index.json").write_text(json.dumps(changed))
+        calls.clear()
+        s = build_set(man, out, SerialEngine(), resume=True, settings=SETTINGS)
+        # Made again over unchanged models, the choice is the same: every table is kept.
+        assert calls and not s.gridpoints_kept and s.skipped == 4, name
+    assert doc["gridpoints"]["chosen"]["points"]["t060"] == doc["gridpoints"]["ids"]
+    src = work / "d003" / "t125.f06"
+    src.write_text(src.read_text().replace("DISPERSION 3", "DISPERSION 3 (rerun)"))
+    calls.clear()
+    s = build_set(man, out, SerialEngine(), resume=True, settings=SETTINGS)
+    assert calls and not s.gridpoints_kept
+    assert [r.skipped for r in s.results] == [True, True, True, False]
 
 
 def test_runtime_opens_a_set(serial):

@@ -147,6 +147,7 @@ def progress_printer():
 #: The stages of a dispersed set's progress (:data:`lsqi_prep.dispersions.batch.Progress`):
 #: how each is named on its line, and what its count says was done to a dispersion.
 _STAGES = {
+    "compare": ("gridpoint sample", " unchanged since the earlier build"),
     "sample": ("gridpoint sample", " read"),
     "build": ("build", ""),
     "check": ("check", " read"),

@@ -74,6 +74,11 @@ def set_text(summary) -> str:
     ]
     g = summary.gridpoints
     if g["selection"] == "joint":
+        if summary.gridpoints_kept:
+            lines.append(
+                "  gridpoints: the earlier build's joint choice, kept: its sample's inputs are "
+                "unchanged"
+            )
         for group in g["groups"]:
             where = "" if len(g["groups"]) == 1 else f" for {group['name']}"
             lines.append(

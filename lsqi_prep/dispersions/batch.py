@@ -26,15 +26,17 @@ from .tasks import (
     Settings,
     build_dispersion,
     coordinator_settings,
+    input_digests,
     selection_digest,
     selection_models,
 )
 
-#: ``progress(done, total, what, stage)``, called by stage of a set's work: ``"sample"`` after
-#: each dispersion of a joint gridpoint selection's sample is read, ``"choose"`` before
-#: (``done`` 0) and after (``done`` 1) the joint choice, with ``what`` saying what it does, and
-#: ``"build"`` after each dispersion is built or kept.  ``what`` ends in ``": failed"`` for a
-#: dispersion that failed.
+#: ``progress(done, total, what, stage)``, called by stage of a set's work: ``"compare"`` after
+#: each dispersion of the sample whose inputs ``--resume`` found unchanged (to keep an earlier
+#: joint choice), ``"sample"`` after each dispersion of a joint gridpoint selection's sample is
+#: read, ``"choose"`` before (``done`` 0) and after (``done`` 1) the joint choice, with
+#: ``what`` saying what it does, and ``"build"`` after each dispersion is built or kept.
+#: ``what`` ends in ``": failed"`` for a dispersion that failed.
 Progress = Callable[[int, int, str, str], None]
 
 
@@ -55,6 +57,8 @@ class SetSummary:
         How the gridpoints were chosen (as in ``index.json``).
     notes : tuple of str
         What the engine noticed that a user may want to change (the engine's ``notes()``).
+    gridpoints_kept : bool
+        ``--resume`` kept the earlier build's joint choice (:func:`earlier_choice`).
     """
 
     index: Path
@@ -64,6 +68,7 @@ class SetSummary:
     workers: int
     gridpoints: dict
     notes: tuple = ()
+    gridpoints_kept: bool = False
 
     @property
     def failed(self) -> list:
@@ -74,16 +79,63 @@ class SetSummary:
         return sum(r.skipped for r in self.results)
 
 
-def _previous(folder: Path, resume: bool) -> dict:
-    """Entries of an earlier index by id (with its manifest digest), for ``--resume``."""
+def _previous(folder: Path, resume: bool) -> tuple[dict | None, dict]:
+    """An earlier index (None without ``--resume``, or when there is none or it cannot be
+    read: that resumes nothing) and its entries by id, each with the index's manifest digest."""
     if not resume or not (folder / index.NAME).is_file():
-        return {}
+        return None, {}
     try:
         doc = index.read_index(folder)
     except LsqiError:
-        return {}  # an unreadable index resumes nothing
+        return None, {}
     sha = doc.get("manifest_sha256")
-    return {e["id"]: {**e, "manifest_sha256": sha} for e in doc["dispersions"]}
+    return doc, {e["id"]: {**e, "manifest_sha256": sha} for e in doc["dispersions"]}
+
+
+def earlier_choice(
+    man: Manifest,
+    earlier: dict | None,
+    entries: dict,
+    engine,
+    settings: Settings,
+    progress: Progress | None = None,
+):
+    """``(chosen, figures, digests)`` of an earlier build's joint gridpoint choice that
+    ``--resume`` can keep, or None when it must be made again.
+
+    The choice is kept when the earlier index was written by this version of the tool from
+    this manifest (by digest), records the choice itself, was made over the sample the
+    manifest names now, and every input file of every dispersion of that sample is unchanged
+    (by digest, taken on the engine: the files are hashed, not read).  ``digests`` maps each
+    id of the sample to its inputs' digests, for the build's tasks to compare without hashing
+    the files again.
+    """
+    if earlier is None or not man.chooses_jointly():
+        return None
+    g = earlier.get("gridpoints")
+    if (
+        earlier.get("manifest_sha256") != man.sha256
+        or earlier.get("tool_version") != __version__
+        or not isinstance(g, dict)
+        or g.get("selection") != "joint"
+        or not isinstance(g.get("chosen"), dict)
+    ):
+        return None
+    chosen = (g["chosen"].get("points"), g["chosen"].get("notes"))
+    sample = man.dispersions.selection_sample()
+    if g.get("over") != list(sample) or selection_digest(chosen) != g.get("sha256"):
+        return None
+    digests: dict = {}
+    tasks = [DispersionTask(man, d, "", None, "", settings) for d in sample]
+    for task, res in engine.map(input_digests, tasks, lost=_lost_message):
+        d = task.dispersion
+        if not isinstance(res, dict) or not res or res != entries.get(d, {}).get("inputs"):
+            return None  # the tasks still out finish on their own; their digests go unused
+        digests[d] = res
+        if progress is not None:
+            progress(len(digests), len(sample), f"dispersion {d}: unchanged", "compare")
+    figures = {k: v for k, v in g.items() if k != "sha256"}
+    return chosen, figures, digests
 
 
 def joint_gridpoints(man: Manifest, engine, settings: Settings, progress: Progress | None = None):
@@ -190,9 +242,17 @@ def build_set(
     settings = coordinator_settings() if settings is None else settings
     folder = Path(folder).absolute()
     folder.mkdir(parents=True, exist_ok=True)
-    previous = _previous(folder, resume)
+    earlier, previous = _previous(folder, resume)
     spec = man.dispersions
-    chosen, figures, results = joint_gridpoints(man, engine, settings, progress)
+    kept = earlier_choice(man, earlier, previous, engine, settings, progress)
+    if kept is not None:
+        chosen, figures, digests = kept
+        results = {}
+    else:
+        chosen, figures, results = joint_gridpoints(man, engine, settings, progress)
+        if chosen is not None:
+            figures["chosen"] = {"points": chosen[0], "notes": chosen[1]}
+        digests = {}
     results = {d: DispersionResult(d, "failed", message=m) for d, m in results.items()}
     digest = selection_digest(chosen)
     figures["sha256"] = digest
@@ -201,7 +261,9 @@ def build_set(
         for d in spec.ids:
             if d not in results:
                 out = str(folder / spec.table_name(d))
-                yield DispersionTask(man, d, out, chosen, digest, settings, previous.get(d))
+                yield DispersionTask(
+                    man, d, out, chosen, digest, settings, previous.get(d), digests.get(d)
+                )
 
     total = len(spec.ids)
     done = len(results)
@@ -219,7 +281,9 @@ def build_set(
         path = _write(folder, man, spec, figures, digest, ordered)
     seconds = time.perf_counter() - t0
     notes = tuple(engine.notes())
-    return SetSummary(path, ordered, seconds, engine.name, engine.workers, figures, notes)
+    return SetSummary(
+        path, ordered, seconds, engine.name, engine.workers, figures, notes, kept is not None
+    )
 
 
 def _lost_message(task: DispersionTask, message: str) -> str:

@@ -10,6 +10,7 @@ Layout (format ``lsqi-prep-dispersions/1``)::
                      "worst_cond": 12.3, "cond": {"0/t000": 4.1, ...},
                      "groups": [{"name": "stack", "models": ["t000", ...], "ids": [...],
                                  "worst_cond": 12.3}, ...],
+                     "chosen": {"points": {"t000": [...], ...}, "notes": {"t000": {...}}},
                      "sha256": "..."},
       "dispersions": [
         {"id": 0, "nominal": true, "table": "0.h5", "status": "ok", "sha256": "...",
@@ -22,7 +23,9 @@ Layout (format ``lsqi-prep-dispersions/1``)::
 
 A joint selection is made per group of models sharing a list (a segment between topology
 events by default); ``ids`` is every point chosen for some group, ``worst_cond`` the worst over
-the groups.  ``table`` is relative to the folder of ``index.json``; ``sha256`` is the table
+the groups; ``chosen`` is the choice itself (each model's points and the notes its tables
+record), which ``--resume`` keeps when its sample's inputs are unchanged, and ``sha256`` its
+digest.  ``table`` is relative to the folder of ``index.json``; ``sha256`` is the table
 file's digest; ``inputs`` the digests of every input file of the dispersion; ``findings`` the
 number of warnings the build reported; ``message`` says why a dispersion ``failed`` (null when
 ``ok``).

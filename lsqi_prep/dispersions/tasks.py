@@ -84,6 +84,9 @@ class DispersionTask:
     previous : dict or None
         The dispersion's entry of an earlier ``index.json`` (``--resume``): the table is kept
         when it validates, its digest is the one recorded and every input is unchanged.
+    digests : dict or None
+        The inputs' digests, when the coordinator had them taken already on this resume (to
+        keep an earlier joint choice, :func:`input_digests`); None: the task takes them.
     """
 
     manifest: Manifest
@@ -93,6 +96,7 @@ class DispersionTask:
     gridpoints_sha256: str
     settings: Settings
     previous: dict | None = None
+    digests: dict | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -172,6 +176,15 @@ def _input_digests(man: Manifest, known: dict) -> dict:
     return out
 
 
+def input_digests(task: DispersionTask) -> dict | str:
+    """The digests of every input file of ``task``'s dispersion (what ``index.json`` records
+    as its ``inputs``), or why they cannot be taken."""
+    try:
+        return _input_digests(task.manifest.for_dispersion(task.dispersion), {})
+    except (LsqiError, OSError) as e:
+        return str(e)
+
+
 def selection_digest(gridpoints: tuple | None) -> str:
     """A digest of a joint gridpoint choice (ids and notes), "" for none."""
     if gridpoints is None:
@@ -194,7 +207,7 @@ def _unchanged(task: DispersionTask, man: Manifest) -> dict | None:
         or not out.is_file()
     ):
         return None
-    digests = _input_digests(man, {})
+    digests = task.digests if task.digests is not None else _input_digests(man, {})
     if digests != prev.get("inputs") or file_sha256(out) != prev.get("sha256"):
         return None
     if any(f.severity == "error" for f in validate_table(out)):
