@@ -229,6 +229,8 @@ def test_a_worker_that_dies_fails_its_task_only():
         got = dict(engine.map(_dies_on_two, range(7), lost=lambda task, message: message))
         assert {t: r for t, r in got.items() if t != 2} == {t: 10 * t for t in range(7) if t != 2}
         assert "worker process died" in got[2]
+        (note,) = engine.notes()  # the user hears of it even when every task came through
+        assert note.startswith("a worker process died 2 time(s)")  # 2, again alone
         # The pool that replaced the broken one runs on.
         assert dict(engine.map(_dies_on_two, [5, 6])) == {5: 50, 6: 60}
         with pytest.raises(BrokenProcessPool):  # nobody to tell: the engine raises
@@ -337,6 +339,99 @@ def test_a_broken_model_fails_its_dispersion_only(sample, tmp_path):
     failed = [line for line in r.output.splitlines() if line.strip().startswith("failed:")]
     assert len(failed) == 1 and failed[0].startswith("  failed: dispersion 2: ")
     assert "3 ok" in r.output and "1 failed" in r.output
+
+
+def test_a_folder_keeps_no_table_that_is_not_its_index(sample, tmp_path):
+    """A dispersion that fails now loses its earlier table; tables of ids the set no longer
+    has are removed when the earlier index is of this manifest and they are as it recorded,
+    and named (left) otherwise."""
+    work = tmp_path / "set"
+    shutil.copytree(sample, work)
+    out = tmp_path / "out"
+    man = load_manifest(work / "manifest.yaml")
+    build_set(man, out, SerialEngine(), settings=SETTINGS)
+    assert {p.name for p in out.glob("*.h5")} == {f"d{d:03d}.h5" for d in range(4)}
+    f06 = work / "d002" / "t075.f06"
+    good = f06.read_text()
+    f06.write_text(good[:5000])
+    s = build_set(man, out, SerialEngine(), resume=True, settings=SETTINGS)
+    assert [r.status for r in s.results] == ["ok", "ok", "failed", "ok"]
+    assert not (out / "d002.h5").exists() and s.notes == ()
+    f06.write_text(good)
+    build_set(man, out, SerialEngine(), settings=SETTINGS)
+    # Fewer ids: the tables of the two left out go, and the summary says so.
+    text = (work / "manifest.yaml").read_text()
+    assert "range: [0, 3]" in text
+    (work / "manifest.yaml").write_text(text.replace("range: [0, 3]", "range: [0, 1]"))
+    (out / "d003.h5").write_bytes((out / "d003.h5").read_bytes() + b"x")  # changed since
+    s = build_set(load_manifest(work / "manifest.yaml"), out, SerialEngine(), settings=SETTINGS)
+    assert {p.name for p in out.glob("*.h5")} == {"d000.h5", "d001.h5", "d003.h5"}
+    assert s.notes == (
+        "removed 1 table(s) of the earlier build that this set no longer has: d002.h5",
+        f"{out} still holds 1 table(s) of the earlier index that are not in this set's index "
+        "and were changed since: d003.h5",
+    )
+    # Another manifest's build into the folder removes nothing of the one before.
+    other = tmp_path / "other.yaml"
+    other.write_text((work / "manifest.yaml").read_text().replace("range: [0, 1]", "ids: [0]"))
+    other.write_text(
+        other.read_text().replace("d{dispersion:03d}/", f"{work}/d{{dispersion:03d}}/")
+    )
+    other.write_text(other.read_text().replace("geometry: t", f"geometry: {work}/t"))
+    s = build_set(load_manifest(other), out, SerialEngine(), settings=SETTINGS)
+    assert (out / "d001.h5").is_file()
+    assert s.notes == (
+        f"{out} still holds 1 table(s) of the earlier index that are not in this set's index "
+        "and are of another manifest's build: d001.h5",
+    )
+
+
+def test_an_output_folder_that_cannot_take_the_index_is_refused_before_any_work(sample, tmp_path):
+    out = tmp_path / "out"
+    (out / "index.json").mkdir(parents=True)
+    r = CliRunner().invoke(
+        main, ["build", str(sample / "manifest.yaml"), "-o", str(out), "-j", "1", "-q"]
+    )
+    assert r.exit_code == 2 and "index.json: expected the index file (or none), found a folder" in (
+        r.output
+    )
+    assert sorted(p.name for p in out.iterdir()) == ["index.json"]
+    # A second build of one folder at the same time is refused before any work.
+    (out / "index.json").rmdir()
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time; from lsqi_prep.atomic import output_lock\n"
+            "with output_lock(sys.argv[1]):\n print('held', flush=True); time.sleep(60)",
+            str(out / "index.json"),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline() == "held\n"
+        r = CliRunner().invoke(
+            main, ["build", str(sample / "manifest.yaml"), "-o", str(out), "-j", "1", "-q"]
+        )
+        assert r.exit_code == 2 and "is being written by another process" in r.output, r.output
+        assert [p.name for p in out.iterdir()] == [".index.json.lock"]
+    finally:
+        holder.kill()
+        holder.wait()
+        holder.stdout.close()
+
+
+def test_resume_over_an_index_it_cannot_read_says_so(sample, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "index.json").write_text("{not json")
+    s = build_set(
+        load_manifest(sample / "manifest.yaml"), out, SerialEngine(), resume=True, settings=SETTINGS
+    )
+    assert s.skipped == 0 and s.notes == (
+        f"--resume: {out / 'index.json'} cannot be read: nothing was kept",
+    )
 
 
 def test_resume_keeps_what_is_unchanged(sample, serial, tmp_path):

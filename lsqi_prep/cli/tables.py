@@ -68,7 +68,8 @@ def set_text(summary) -> str:
     res = summary.results
     ok = sum(r.status == "ok" for r in res)
     lines = [
-        f"wrote {summary.index} for {len(res)} dispersions in {summary.seconds:.2f} s "
+        f"wrote {summary.index} for {len(res)} dispersion{'s' * (len(res) != 1)} in "
+        f"{summary.seconds:.2f} s "
         f"({summary.engine}, {summary.workers} worker{'s' * (summary.workers != 1)}): "
         f"{ok} ok ({summary.skipped} kept from an earlier build), {len(summary.failed)} failed"
     ]

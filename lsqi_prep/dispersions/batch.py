@@ -17,8 +17,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .. import __version__
-from ..errors import LsqiError, ManifestError, SelectionError
+from ..atomic import output_lock
+from ..errors import LsqiError, ManifestError, OutputError, SelectionError
 from ..manifest import Manifest
+from ..modeset import file_sha256
 from . import index
 from .tasks import (
     DispersionResult,
@@ -79,17 +81,66 @@ class SetSummary:
         return sum(r.skipped for r in self.results)
 
 
-def _previous(folder: Path, resume: bool) -> tuple[dict | None, dict]:
-    """An earlier index (None without ``--resume``, or when there is none or it cannot be
-    read: that resumes nothing) and its entries by id, each with the index's manifest digest."""
-    if not resume or not (folder / index.NAME).is_file():
-        return None, {}
+def _earlier(folder: Path) -> dict | None:
+    """The index an earlier build left in ``folder``, or None (none, or it cannot be read:
+    that resumes nothing)."""
+    if not (folder / index.NAME).is_file():
+        return None
     try:
-        doc = index.read_index(folder)
+        return index.read_index(folder)
     except LsqiError:
-        return None, {}
+        return None
+
+
+def _entries(doc: dict | None) -> dict:
+    """The entries of an index by id, each with the index's manifest digest."""
+    if doc is None:
+        return {}
     sha = doc.get("manifest_sha256")
-    return doc, {e["id"]: {**e, "manifest_sha256": sha} for e in doc["dispersions"]}
+    return {e["id"]: {**e, "manifest_sha256": sha} for e in doc["dispersions"]}
+
+
+def _earlier_tables(folder: Path, man: Manifest, earlier: dict | None) -> list[str]:
+    """Notes on the tables an earlier index of ``folder`` listed that this set does not have
+    (fewer ids, another table name): each is removed when that index was written from this
+    manifest file and the table is as it recorded (by digest), else left and named."""
+    if earlier is None:
+        return []
+    spec = man.dispersions
+    now = {spec.table_name(d) for d in spec.ids}
+    ours = earlier.get("manifest") == str(man.path.absolute())
+    removed, left = [], []
+    root = folder.resolve()
+    for e in earlier["dispersions"]:
+        name = e.get("table")
+        if not isinstance(name, str) or name in now:
+            continue
+        p = folder / name
+        if p.is_symlink() or not p.is_file() or not p.resolve().is_relative_to(root):
+            continue
+        if ours and e.get("sha256") and file_sha256(p) == e["sha256"]:
+            p.unlink()
+            removed.append(name)
+        else:
+            left.append(name)
+    notes = []
+    if removed:
+        notes.append(
+            f"removed {len(removed)} table(s) of the earlier build that this set no longer "
+            f"has: {_names(removed)}"
+        )
+    if left:
+        why = "were changed since" if ours else "are of another manifest's build"
+        notes.append(
+            f"{folder} still holds {len(left)} table(s) of the earlier index that are not in "
+            f"this set's index and {why}: {_names(left)}"
+        )
+    return notes
+
+
+def _names(names: list[str], shown: int = 5) -> str:
+    more = f" and {len(names) - shown} more" if len(names) > shown else ""
+    return ", ".join(names[:shown]) + more
 
 
 def earlier_choice(
@@ -238,13 +289,28 @@ def build_set(
     """
     if man.dispersions is None:
         raise ManifestError("has no 'dispersions'; build it with -o TABLE.h5", path=str(man.path))
-    t0 = time.perf_counter()
-    settings = coordinator_settings() if settings is None else settings
     folder = Path(folder).absolute()
     folder.mkdir(parents=True, exist_ok=True)
-    earlier, previous = _previous(folder, resume)
+    if (folder / index.NAME).is_dir():
+        raise OutputError(
+            f"{folder / index.NAME}: expected the index file (or none), found a folder"
+        )
+    # One build of a folder at a time; the lock file also proves the folder writable before
+    # any work is done.
+    with output_lock(folder / index.NAME):
+        return _build_set(man, folder, engine, resume, progress, settings)
+
+
+def _build_set(man, folder, engine, resume, progress, settings) -> SetSummary:
+    t0 = time.perf_counter()
+    settings = coordinator_settings() if settings is None else settings
+    earlier = _earlier(folder)
+    previous = _entries(earlier) if resume else {}
     spec = man.dispersions
-    kept = earlier_choice(man, earlier, previous, engine, settings, progress)
+    said = []
+    if resume and earlier is None and (folder / index.NAME).is_file():
+        said.append(f"--resume: {folder / index.NAME} cannot be read: nothing was kept")
+    kept = earlier_choice(man, earlier if resume else None, previous, engine, settings, progress)
     if kept is not None:
         chosen, figures, digests = kept
         results = {}
@@ -254,6 +320,8 @@ def build_set(
             figures["chosen"] = {"points": chosen[0], "notes": chosen[1]}
         digests = {}
     results = {d: DispersionResult(d, "failed", message=m) for d, m in results.items()}
+    for d in results:  # not read for the selection: an earlier table there is not this one's
+        (folder / spec.table_name(d)).unlink(missing_ok=True)
     digest = selection_digest(chosen)
     figures["sha256"] = digest
 
@@ -270,6 +338,8 @@ def build_set(
     try:
         for task, res in engine.map(build_dispersion, tasks(), lost=_lost_dispersion):
             results[task.dispersion] = res
+            if res.status != "ok":  # a table of an earlier build is not this one's
+                Path(task.output).unlink(missing_ok=True)
             done += 1
             if progress is not None:
                 what = "kept" if res.skipped else res.status
@@ -279,8 +349,9 @@ def build_set(
         stop = "not built: the build was interrupted"
         ordered = [results.get(d, DispersionResult(d, "failed", message=stop)) for d in spec.ids]
         path = _write(folder, man, spec, figures, digest, ordered)
+    said.extend(_earlier_tables(folder, man, earlier))
     seconds = time.perf_counter() - t0
-    notes = tuple(engine.notes())
+    notes = (*said, *engine.notes())
     return SetSummary(
         path, ordered, seconds, engine.name, engine.workers, figures, notes, kept is not None
     )

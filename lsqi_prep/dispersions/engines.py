@@ -89,6 +89,7 @@ class ProcessEngine:
             multiprocessing.forkserver.ensure_running()
         self._ctx = ctx
         self._pool = concurrent.futures.ProcessPoolExecutor(jobs, mp_context=ctx)
+        self._restarts = 0
 
     def map(self, fn: Callable, tasks: Iterable, lost: Lost | None = None) -> Iterator[tuple]:
         """``(task, fn(task))`` as results come in; see :data:`Lost` for a worker that dies."""
@@ -142,11 +143,19 @@ class ProcessEngine:
 
     def _restart(self) -> None:
         """A new pool in place of one a dead worker broke."""
+        self._restarts += 1
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=self._ctx)
 
     def notes(self) -> list[str]:
-        return []
+        """A note when worker processes died: the pool was started again that many times."""
+        if not self._restarts:
+            return []
+        return [
+            f"a worker process died {self._restarts} time(s) (killed, for example by the "
+            "system when out of memory, or by a crash in a native library); the tasks it had "
+            "out were run again one at a time, and any that killed its worker again failed"
+        ]
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -182,6 +191,7 @@ class DaskEngine:
             ) from None
         threads = self._client.nthreads()
         self.workers = max(1, sum(threads.values()))
+        self._killed = 0  # tasks Dask gave up on because their workers died
         self.address = address
         # Each worker gets ready now, while the coordinator imports the build's modules too (a
         # worker that is ready already returns at once).
@@ -215,6 +225,7 @@ class DaskEngine:
             except self._distributed.KilledWorker:
                 if lost is None:
                     raise
+                self._killed += 1
                 suspects.append(task)
                 continue
             finally:
@@ -233,21 +244,30 @@ class DaskEngine:
             yield task, result
 
     def notes(self) -> list[str]:
-        """A note when Dask's statistical profiler runs in the workers: it samples the stack of
-        every running task every few milliseconds, CPU time the process pool does not spend
-        (``make bench`` measures the workers' CPU time a build with it and without)."""
+        """A note when tasks lost their workers, and when Dask's statistical profiler runs in
+        the workers: it samples the stack of every running task every few milliseconds, CPU
+        time the process pool does not spend (``make bench`` measures the workers' CPU time a
+        build with it and without)."""
+        said = []
+        if self._killed:
+            said.append(
+                f"{self._killed} task(s) lost their Dask workers (KilledWorker: a worker died "
+                "under them on every try Dask allows); each was run again alone, and any that "
+                "killed its worker again failed"
+            )
         intervals = [
             fut.result() for fut in self._warm if fut.status == "finished" and fut.result()
         ]
         if not intervals:
-            return []
+            return said
         return [
+            *said,
             f"Dask's statistical profiler runs in {len(intervals)} of the {len(self._warm)} "
             f"workers (a sample of each running task's stack every {intervals[0]}), which "
             "costs them CPU time on every task (make bench prints how much on its dispersed "
             "build); start the workers with "
             "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False (distributed.worker.profile."
-            "enabled: false in their Dask configuration) for faster builds"
+            "enabled: false in their Dask configuration) for faster builds",
         ]
 
     def close(self) -> None:
