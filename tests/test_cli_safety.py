@@ -88,6 +88,23 @@ def test_a_closed_pipe_ends_quietly(sample):
     assert err == "" and code == 141
 
 
+def test_a_broken_pipe_that_is_not_stdout_is_an_internal_error():
+    """Only a closed stdout ends quietly: another pipe of the command breaking (a worker's, a
+    helper process's) is said, with exit 3."""
+    code = (
+        "from lsqi_prep.cli._common import guarded\n"
+        "@guarded\n"
+        "def f():\n"
+        "    raise BrokenPipeError(32, 'Broken pipe')\n"
+        "f()\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 3, res
+    assert res.stderr.startswith(
+        "lsqi-prep: error: internal error: BrokenPipeError: [Errno 32] Broken pipe"
+    )
+
+
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
     out = tmp_path_factory.mktemp("t") / "sample.h5"

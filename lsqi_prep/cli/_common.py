@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import os
+import select
 import sys
 import time
 import warnings
@@ -52,8 +53,10 @@ def guarded(fn):
                 return fn(*args, **kwargs)
         except (click.exceptions.Exit, click.ClickException, click.Abort, SystemExit):
             raise
-        except BrokenPipeError:
-            _quiet_pipe()
+        except BrokenPipeError as e:
+            if _stdout_gone():
+                _quiet_pipe()
+            _internal(e)  # another pipe of the command broke (one to a worker process)
         except LsqiError as e:
             _fail(str(e), e.exit_code)
         except OSError as e:
@@ -62,16 +65,32 @@ def guarded(fn):
             _fail(str(e), EXIT_INPUT)
         except KeyboardInterrupt:
             _fail("interrupted", 130)
-        except Exception as e:  # an internal error: say so plainly
-            if os.environ.get("LSQI_PREP_DEBUG"):
-                raise
-            _fail(
-                f"internal error: {type(e).__name__}: {e} (rerun with LSQI_PREP_DEBUG=1 for a "
-                "traceback, and please report it)",
-                EXIT_INTERNAL,
-            )
+        except Exception as e:
+            _internal(e)
 
     return wrapper
+
+
+def _internal(e: Exception) -> None:
+    """An internal error: say so plainly (the traceback with ``LSQI_PREP_DEBUG=1``)."""
+    if os.environ.get("LSQI_PREP_DEBUG"):
+        raise e
+    _fail(
+        f"internal error: {type(e).__name__}: {e} (rerun with LSQI_PREP_DEBUG=1 for a "
+        "traceback, and please report it)",
+        EXIT_INTERNAL,
+    )
+
+
+def _stdout_gone() -> bool:
+    """Whether the reader of stdout has gone (a pipe whose other end is closed), or this
+    cannot be told (stdout without a file descriptor): a broken pipe is then taken as it."""
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poller.poll(0))
+    except (OSError, ValueError, AttributeError):
+        return True
 
 
 def _quiet_pipe() -> None:
