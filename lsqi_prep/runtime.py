@@ -17,6 +17,9 @@ from __future__ import annotations
 
 import bisect
 import math
+import numbers
+import re
+from collections.abc import Iterator
 from pathlib import Path
 from typing import NamedTuple
 
@@ -501,17 +504,51 @@ class Table:
 
 def load(path: str | Path) -> Table | TableSet:
     """Load a table written by ``lsqi-prep build`` (checksums verified on read); a dispersed
-    set's ``index.json`` (or its folder) gives the :class:`TableSet` (see :func:`load_set`)."""
+    set's folder or its ``index.json`` gives the :class:`TableSet` (see :func:`load_set`)."""
     p = Path(path)
-    if p.is_dir() or p.name == INDEX_NAME:
+    if _names_a_set(p):
         return load_set(p)
     return Table(read_table(path), str(path))
+
+
+def _names_a_set(p: Path) -> bool:
+    """Whether ``p`` names a dispersed set: a folder, or a file called ``index.json``."""
+    return p.is_dir() or p.name == INDEX_NAME
+
+
+#: An id written as canonical decimal is that integer (the manifest's rule).
+_INTEGER_ID = re.compile(r"-?(0|[1-9][0-9]*)")
+
+
+def _dispersion_id(dispersion) -> int | str:
+    """The id ``dispersion`` stands for: an int as given, a str of canonical decimal as that
+    int (``"1"`` is 1, ``"007"`` stays ``"007"``), any other str as a name.
+
+    Raises
+    ------
+    SelectionError
+        Anything else, bools and floats among them (``1.0`` and ``True`` are not the id 1).
+    """
+    if isinstance(dispersion, str):
+        return int(dispersion) if _INTEGER_ID.fullmatch(dispersion) else dispersion
+    if isinstance(dispersion, numbers.Integral) and not isinstance(dispersion, bool):
+        return int(dispersion)
+    raise SelectionError(
+        f"dispersion: expected an int or a str, found {dispersion!r} "
+        f"(a {type(dispersion).__name__})"
+    )
 
 
 class TableSet:
     """A dispersed set built by ``lsqi-prep build`` (one table per dispersion, ``index.json``).
 
-    Tables are opened when asked for, so a set of thousands costs nothing to open.
+    A read-only mapping of dispersion ids to tables: ``len(s)``, ``iter(s)`` over the ids in
+    the index's order (the nominal first), ``d in s`` for any id of the set, built or failed,
+    ``s[d]`` (:meth:`table`), and :meth:`items` over the built tables.  Tables are opened when
+    asked for, so a set of thousands costs nothing to open and nothing to walk.
+
+    An id is an int or a str; a str of canonical decimal (``"1"``, ``"-3"``) is that int, as
+    in the manifest, and any other str a name (``"007"`` is not 7).
 
     Attributes
     ----------
@@ -532,19 +569,47 @@ class TableSet:
     def __len__(self) -> int:
         return len(self.ids)
 
+    def __iter__(self) -> Iterator[int | str]:
+        return iter(self.ids)
+
+    def __contains__(self, dispersion) -> bool:
+        """Whether ``dispersion`` is an id of the set (built or failed); opens no table."""
+        try:
+            return _dispersion_id(dispersion) in self._entries
+        except SelectionError:
+            return False
+
     def entry(self, dispersion) -> dict:
-        """The index entry of ``dispersion`` (status, table, digests, findings, message)."""
-        if dispersion not in self._entries:
+        """The index entry of ``dispersion`` (status, table, digests, findings, message).
+
+        Raises
+        ------
+        SelectionError
+            Not an id (a bool, a float, ...), or no dispersion of the set.
+        """
+        key = _dispersion_id(dispersion)
+        if key not in self._entries:
             raise SelectionError(
-                f"{self.folder}: no dispersion {dispersion!r} in the set "
-                f"(it has {listed(self.ids)})"
+                f"{self.folder}: no dispersion {key!r} in the set (it has {listed(self.ids)})"
             )
-        return self._entries[dispersion]
+        return self._entries[key]
 
     @property
     def ok(self) -> list:
-        """The ids whose table was built."""
+        """The ids whose table was built, in the index's order."""
         return [d for d, e in self._entries.items() if e["status"] == "ok"]
+
+    @property
+    def failed(self) -> list:
+        """The ids whose build failed (:meth:`entry` gives each one's ``message``)."""
+        return [d for d, e in self._entries.items() if e["status"] != "ok"]
+
+    def items(self) -> Iterator[tuple[int | str, Table]]:
+        """``(id, table)`` for every dispersion that built (:attr:`ok`), in the index's order,
+        each table read when the loop reaches it (a loop that keeps none holds one at a time).
+        The failed dispersions are left out (:attr:`failed`); ``s[d]`` of one says why."""
+        for d in self.ok:
+            yield d, self.table(d)
 
     def table(self, dispersion) -> Table:
         """The table of ``dispersion``.
@@ -552,19 +617,26 @@ class TableSet:
         Raises
         ------
         SelectionError
-            No such dispersion, or its build failed (with the index's message).
+            Not an id, no such dispersion, or its build failed (with the index's message).
         TableError
-            The table file does not read or is not the one the index recorded (digest).
+            The table file is gone, does not read or is not the one the index recorded
+            (digest).
         """
-        e = self.entry(dispersion)
+        d = _dispersion_id(dispersion)
+        e = self.entry(d)
         if e["status"] != "ok":
             raise SelectionError(
-                f"{self.folder}: dispersion {dispersion!r} failed to build: {e.get('message')}"
+                f"{self.folder}: dispersion {d!r} failed to build: {e.get('message')}"
             )
         path = self.folder / e["table"]
+        if not path.is_file():
+            raise TableError(
+                f"{path}: the table of dispersion {d!r} is missing, though {INDEX_NAME} lists "
+                "it as built; rebuild the set (build --resume rebuilds only what is missing)"
+            )
         if e.get("sha256") and file_sha256(path) != e["sha256"]:
             raise TableError(
-                f"{path}: not the table index.json recorded for dispersion {dispersion!r} "
+                f"{path}: not the table {INDEX_NAME} recorded for dispersion {d!r} "
                 "(its sha256 differs): rebuild the set"
             )
         return Table(read_table(path), str(path))
@@ -573,8 +645,22 @@ class TableSet:
 
 
 def load_set(folder: str | Path) -> TableSet:
-    """Open a dispersed set: ``folder`` holds ``index.json`` (or is that file)."""
+    """Open a dispersed set: ``folder`` holds ``index.json`` (or is that file).
+
+    Raises
+    ------
+    TableError
+        ``folder`` does not exist, or is a file other than ``index.json`` (a single table
+        opens with :func:`load`).
+    ReadError, TableError
+        The folder has no ``index.json``, or it is not an index (naming the file).
+    """
     p = Path(folder)
-    if p.name == INDEX_NAME and not p.is_dir():
+    expected = f"expected a folder holding {INDEX_NAME} or an {INDEX_NAME} file"
+    if not p.exists():
+        raise TableError(f"{p}: no such folder or file; {expected}")
+    if not _names_a_set(p):
+        raise TableError(f"{p}: {expected}, found another file; runtime.load opens a single table")
+    if not p.is_dir():
         p = p.parent
     return TableSet(p, read_index(p))
