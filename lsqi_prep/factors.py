@@ -19,7 +19,7 @@ import numpy as np
 from .errors import NumericalError
 from .geometry import Geometry
 from .gsvd import GsvdFactors, gsvd_factors
-from .modeset import ModeSet
+from .modeset import ModeSet, dof_label
 from .prepare import PreparedModel, point_coordinates
 from .table import TableModel
 
@@ -105,16 +105,18 @@ def model_record(
             "needs at least as many rows as modes (add gridpoints or components)"
         )
     sub = ms.restrict(dofs)
+    where = f" ({source})" if source else ""
+    _require_finite(sub, f"model {name!r}{where}", "the fit gridpoints")
     try:
         disp = gsvd_factors(sub.shapes, sub.omega)
         vel = gsvd_factors(sub.shapes, np.ones(sub.n_modes))
     except NumericalError as e:
-        where = f" ({source})" if source else ""
         raise NumericalError(f"model {name!r}{where}: {e}") from None
     pids = np.array(list(dict.fromkeys(dofs[:, 0].tolist())), dtype=np.int64)
     transfer = None
     if transfer_dofs is not None and len(transfer_dofs):
         transfer = ms.restrict(np.asarray(transfer_dofs, dtype=np.int64).reshape(-1, 2))
+        _require_finite(transfer, f"model {name!r}{where}", "the gridpoints its transitions read")
     info = info or {}
     prov = sub.provenance
     gm = info.get("gm_as_read")
@@ -149,6 +151,21 @@ def model_record(
         transfer_shapes=None if transfer is None else transfer.shapes,
     )
     return FactoredModel(record, disp, vel)
+
+
+def _require_finite(sub: ModeSet, what: str, where: str) -> None:
+    """Refuse shapes that are not finite at the rows a table keeps, naming the first value by
+    mode and DOF (the file's own line is the reader's to give: ``lsqi-prep check`` does)."""
+    bad = ~np.isfinite(sub.shapes)
+    if not bad.any():
+        return
+    r, c = np.argwhere(bad)[0]
+    more = int(bad.sum()) - 1
+    raise NumericalError(
+        f"{what}: mode {int(sub.mode_ids[c])} at {dof_label(*sub.dofs[r].tolist())}: expected "
+        f"finite shape values at {where}, found {sub.shapes[r, c]}"
+        + (f" ({more} more value(s) not finite there)" if more else "")
+    )
 
 
 def _build_info(info: dict) -> dict:

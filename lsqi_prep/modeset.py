@@ -318,6 +318,11 @@ class ModeSet:
         )
 
 
+def dof_label(point: int, component: int) -> str:
+    """``"101 T3"`` for a grid point's component, ``"7"`` for a scalar or extra point."""
+    return f"{point} {COMPONENTS[component - 1].upper()}" if component else f"{point}"
+
+
 def points_from_dofs(dofs: np.ndarray, types_by_point: dict[int, str]) -> tuple:
     """``(point_ids, point_types)`` in first-appearance order of ``dofs``."""
     dofs = np.asarray(dofs, dtype=np.int64).reshape(-1, 2)

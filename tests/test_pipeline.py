@@ -154,6 +154,22 @@ def test_failed_build_leaves_no_table(model_set):
     assert not list(model_set.glob(".t.h5*"))
 
 
+def test_a_shape_that_is_not_finite_is_named_by_mode_and_dof(model_set):
+    ms = chain_modeset(np.full(20, 1000.0))
+    shapes = ms.shapes.copy()
+    row = int(np.flatnonzero((ms.dofs[:, 0] == 5) & (ms.dofs[:, 1] == 3))[0])
+    shapes[row, 2] = np.nan
+    shapes[row + 1, 2] = np.inf
+    write(ms.replace(shapes=shapes), model_set / "s1.csv")
+    r = _run("build", model_set / "m.yaml", "-o", model_set / "t.h5")
+    assert r.exit_code == 2, r.output
+    assert (
+        f"model 's1' ({model_set / 's1.csv'}): mode {int(ms.mode_ids[2])} at 5 T3: expected "
+        "finite shape values at the fit gridpoints, found nan (1 more value(s) not finite there)"
+    ) in r.output
+    assert not (model_set / "t.h5").exists()
+
+
 def test_unnormalizable_source_is_refused(model_set):
     text = (model_set / "s0.csv").read_text().splitlines()
     # Drop the generalized masses: like a punch file alone.
