@@ -157,6 +157,20 @@ def test_pages_of_one_mode_over_a_point_twice_must_agree():
     assert ms.point_ids.tolist() == [1, 2, 3]
 
 
+@pytest.mark.parametrize(("column", "field"), [(2, "eigenvalue"), (5, "generalized mass")])
+def test_an_eigenvalue_table_value_that_is_not_finite_names_its_line(column, field):
+    lines = _three_modes()
+    i = [k for k, t in enumerate(lines) if t.split()[:2] == ["2", "2"]][0]  # mode 2's row
+    words = lines[i].split()
+    lines[i] = lines[i].replace(words[column], "NaN".rjust(len(words[column])), 1)
+    with pytest.raises(
+        ReadError,
+        match=rf"line {i + 1}: eigenvalue table, mode 2, {field}: expected a finite number, "
+        "found 'NaN'",
+    ):
+        f06.read(_sio(_text(lines)))
+
+
 def test_eigenvalue_table_rows_must_follow_each_other():
     rows = [(m, f"{m}.000000E+02", "1.000000E+00") for m in (1, 2, 3, 4)]
     table = _eigtable(rows)

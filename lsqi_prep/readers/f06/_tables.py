@@ -37,6 +37,8 @@ _SHOWN = re.compile(rb"\S")
 _ROOTS = re.compile(rb"NUMBER OF ROOTS FOUND \.+ +" + _INT)  # MSC's and NX's eigenvalue summary
 _SUMMARY_BYTES = 4000  # how far above a table its summary may be
 _FIELDS = ("eigenvalue", "radians", "cycles", "generalized mass", "generalized stiffness")
+#: The fields a mode set uses, which a solver always prints finite.
+_FINITE = ("eigenvalue", "generalized mass")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,13 +96,18 @@ def _row_values(mr: re.Match, name: str, lineno: int) -> tuple:
     vals = []
     for label, f in zip(_FIELDS, fields, strict=False):
         try:
-            vals.append(parse_float(f))
+            v = parse_float(f)
         except FortranFloatError:
+            v = None
+        if v is None or (label in _FINITE and not np.isfinite(v)):
+            what = "a finite number" if v is not None else "a number"
             raise ReadError(
-                f"eigenvalue table, {label}: expected a number, found {f.decode('latin-1')!r}",
+                f"eigenvalue table, mode {int(mr.group(1))}, {label}: expected {what}, found "
+                f"{f.decode('latin-1')!r}",
                 path=name,
                 line=lineno,
-            ) from None
+            )
+        vals.append(v)
     vals += [np.nan] * (5 - len(vals))
     return (int(mr.group(1)), int(mr.group(2)), *vals)
 
