@@ -9,6 +9,12 @@ message names the line.  :func:`load_yaml` returns the plain data (dicts, lists,
     lines[("modes", "rigid_frequency_ratio")]   # -> 1-based line of that key
     lines[("models", 2)]                         # -> line of the third list item
 
+Integers are YAML 1.1's, which reads ``010`` as the octal number 8, ``0x10`` as 16, ``0b11`` as
+3, ``1_000`` as 1000 and ``1:30`` as 90 (base 60), all silently: an id ``010`` would become 8.
+The loader refuses every such plain scalar, naming its line, the text, the number YAML would
+read and what to write instead; integers are written in plain decimal (``[-+]?(0|[1-9][0-9]*)``)
+or quoted to be text.
+
 :func:`check_keys` then turns "unknown key" into a :class:`~lsqi_prep.errors.ManifestError`
 naming the file, the line, the key and the keys that are allowed.
 """
@@ -61,6 +67,37 @@ _Loader.add_implicit_resolver(
     re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
     list("-+0123456789."),
 )
+
+
+_INT_TAG = "tag:yaml.org,2002:int"
+_DECIMAL = re.compile(r"[-+]?(?:0|[1-9][0-9]*)")
+
+
+def _check_integer(loader: _Loader, node, name: str) -> None:
+    """ManifestError for an integer scalar not written in plain decimal (see the module
+    docstring): YAML 1.1 would read it as another number than its digits say."""
+    text = node.value
+    if node.tag != _INT_TAG or _DECIMAL.fullmatch(text):
+        return
+    number = loader.construct_object(node)
+    digits = text.replace("_", "").lstrip("+-").lower()
+    if ":" in text:
+        what = f"the base-60 number {number}"
+    elif digits.startswith("0x"):
+        what = f"the hexadecimal number {number}"
+    elif digits.startswith("0b"):
+        what = f"the binary number {number}"
+    elif digits.startswith("0") and digits != "0":
+        what = f"the octal number {number}"
+        number = int(text.replace("_", ""), 10)  # what the digits say in decimal
+    else:
+        what = f"the number {number} (the '_' dropped)"
+    raise ManifestError(
+        f"{text!r} is {what} in YAML 1.1; write {number}, or quote it ({text!r}) for an id "
+        "or name of that text",
+        path=name,
+        line=node.start_mark.line + 1,
+    )
 
 
 def _read(source, name: str | None) -> tuple[str, str]:
@@ -130,11 +167,14 @@ def load_yaml(source: str | os.PathLike | io.TextIOBase, *, name: str | None = N
 
 
 def _walk(loader: _Loader, node, path: KeyPath, lines: LineMap, name: str) -> None:
-    if isinstance(node, yaml.MappingNode):
+    if isinstance(node, yaml.ScalarNode):
+        _check_integer(loader, node, name)
+    elif isinstance(node, yaml.MappingNode):
         seen: dict[Any, int] = {}
         for key_node, value_node in node.value:
             if key_node.tag == "tag:yaml.org,2002:merge":
                 continue
+            _walk(loader, key_node, path, {}, name)
             key = loader.construct_object(key_node, deep=True)
             try:
                 hash(key)

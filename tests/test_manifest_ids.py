@@ -1,0 +1,102 @@
+"""Dispersion ids as manifests write them: YAML 1.1 integers that are not plain decimal."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from lsqi_prep.check.config import load_config
+from lsqi_prep.cli import main
+from lsqi_prep.errors import ManifestError
+from lsqi_prep.manifest import load_manifest
+from lsqi_prep.yamlutil import load_yaml
+
+ROOT = Path(__file__).parents[1]
+
+BASE = """format: lsqi-prep-manifest/1
+dispersions: {dispersions}
+models:
+  - {{name: a, time: 0.0, source: "{source}"}}
+gridpoints: [101]
+"""
+
+
+def _manifest(tmp_path, dispersions, source="x.f06", **files) -> Path:
+    (tmp_path / "x.f06").write_text("")
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    p = tmp_path / "m.yaml"
+    p.write_text(BASE.format(dispersions=dispersions, source=source))
+    return p
+
+
+# ------------------------------------------------------- YAML 1.1 integers
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "[001, 010, 0x3]",
+            r"'001' is the octal number 1 in YAML 1.1; write 1, or quote it \('001'\)",
+        ),
+        ("[0, 010]", r"'010' is the octal number 8 in YAML 1.1; write 10, or quote it \('010'\)"),
+        ("0_10", r"'0_10' is the octal number 8 in YAML 1.1; write 10"),
+        ("0x10", r"'0x10' is the hexadecimal number 16 in YAML 1.1; write 16"),
+        ("-0b11", r"'-0b11' is the binary number -3 in YAML 1.1; write -3"),
+        ("1_000", r"'1_000' is the number 1000 \(the '_' dropped\) in YAML 1.1; write 1000"),
+        ("1:30", r"'1:30' is the base-60 number 90 in YAML 1.1; write 90"),
+        ("00", r"'00' is the octal number 0 in YAML 1.1; write 0"),
+        ("!!int 010", r"'010' is the octal number 8"),
+    ],
+)
+def test_integers_that_are_not_plain_decimal_are_refused(text, message):
+    with pytest.raises(ManifestError, match=r"^c.yaml, line 3: " + message):
+        load_yaml(f"top:\n  ok: 1\n  value: {text}\n", name="c.yaml")
+
+
+def test_a_mapping_key_is_checked_too():
+    with pytest.raises(ManifestError, match=r"line 2: '010' is the octal number 8"):
+        load_yaml("a: 1\n010: x\n", name="c.yaml")
+
+
+def test_plain_decimal_quoted_and_other_scalars_are_read_as_before():
+    data, _ = load_yaml(
+        "a: [0, -0, +5, -12, 10, \"010\", '0x3', 08, 0o10, 1.5, 1.0e3, 1e3, x010, true]\n"
+    )
+    assert data["a"] == [0, 0, 5, -12, 10, "010", "0x3", "08", "0o10", 1.5, 1e3, 1e3, "x010", True]
+    assert [type(v) for v in data["a"][:5]] == [int] * 5
+
+
+@pytest.mark.parametrize(
+    "path",
+    [ROOT / "schemas" / "check-config.yaml", *sorted((ROOT / "sample_fems").rglob("*.yaml"))],
+    ids=lambda p: str(p.relative_to(ROOT)),
+)
+def test_the_repository_yaml_read_through_the_loader_still_loads(path):
+    assert load_yaml(path)[0]
+
+
+def test_a_dispersed_manifest_names_file_and_line_of_an_octal_id(tmp_path):
+    p = _manifest(tmp_path, "{ids: [001, 010, 0x3]}")
+    with pytest.raises(ManifestError, match=r"m.yaml, line 2: '001' is the octal number 1"):
+        load_manifest(p)
+    p = _manifest(tmp_path, "{range: [0, 010]}")
+    with pytest.raises(
+        ManifestError, match=r"m.yaml, line 2: '010' is the octal number 8.*write 10"
+    ):
+        load_manifest(p)
+
+
+def test_a_check_configuration_refuses_an_octal_count_with_its_line():
+    with pytest.raises(ManifestError, match=r"<config>, line 3: '010' is the octal number 8"):
+        load_config("version: 1\nmodes:\n  max_rigid_modes: 010\n")
+    assert load_config("version: 1\nmodes:\n  max_rigid_modes: 10\n").modes["max_rigid_modes"] == 10
+
+
+def test_build_of_an_octal_id_exits_2_without_a_traceback(tmp_path):
+    p = _manifest(tmp_path, "{ids: [1, 010]}")
+    r = CliRunner().invoke(main, ["build", str(p), "-o", str(tmp_path / "out")])
+    assert r.exit_code == 2, r.output
+    assert "line 2: '010' is the octal number 8" in r.output and "Traceback" not in r.output
+    assert not (tmp_path / "out").exists()
