@@ -1,4 +1,4 @@
-"""Sets of point ids as users write them: explicit ids, inclusive ranges, files of ids.
+"""Ids as users write them: point ids (explicit, inclusive ranges, files) and dispersion ids.
 
 One rule everywhere (manifest ``gridpoints``, ``pick --ids-file``, ``--exclude``/``--force``,
 the files ``pick -o`` writes): a point id is a positive integer.  Ranges stay ranges: an
@@ -6,11 +6,18 @@ the files ``pick -o`` writes): a point id is a positive integer.  Ranges stay ra
 ``[[1, 100000000]]`` costs no more than ``[[101, 155]]``.
 
 Id file format: ids separated by whitespace, commas or newlines; ``#`` starts a comment.
+
+A dispersion id (a manifest's ``dispersions:``) is an integer or a name; given as text (a
+quoted YAML string, a line of an id file, an argument), it is the integer exactly when the
+text is canonical decimal (``-?(0|[1-9][0-9]*)``): ``"7"`` and ``"-1"`` are 7 and -1,
+``"007"`` stays the name ``"007"`` (so ``d{dispersion}`` finds ``d007``).  One function,
+:func:`dispersion_id`, applies it wherever an id is read.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import io
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -18,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_text
-from .errors import ReadError, SelectionError
+from .errors import ManifestError, ReadError, SelectionError, shown
 from .textio import read_text
 
 #: Largest id count worth handing a reader as an explicit filter (beyond it, read all points
@@ -26,6 +33,9 @@ from .textio import read_text
 MAX_FILTER_IDS = 1_000_000
 
 _TOKEN = re.compile(r"[\s,]+")
+
+_DISPERSION_NAME = re.compile(r"[A-Za-z0-9_.-]+")
+_DECIMAL = re.compile(r"-?(?:0|[1-9][0-9]*)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,6 +111,31 @@ def check_ids(values: Iterable, what: str) -> tuple[int, ...]:
     return tuple(out)
 
 
+def dispersion_id(value) -> int | str:
+    """``value`` as a dispersion id: an integer, or a name (see the module docstring).
+
+    Parameters
+    ----------
+    value : int or str
+        An integer is kept; text is the integer exactly when it is canonical decimal
+        (``"12"``, ``"-1"``, ``"0"``), else a name of letters, digits, ``_``, ``-``, ``.``
+        (``"007"``, ``"mc0012"``, ``"+3"`` is refused).
+
+    Raises
+    ------
+    SelectionError
+        ``value`` is neither (a bool, a float, a name with other characters).
+    """
+    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, str) and _DISPERSION_NAME.fullmatch(value):
+        return int(value) if _DECIMAL.fullmatch(value) else value
+    raise SelectionError(
+        "expected a dispersion id (an integer, or a name of letters, digits, '_', '-' and "
+        f"'.'), found {shown(value) if isinstance(value, str) else repr(value)}"
+    )
+
+
 def parse_id_list(text: str) -> IdSet:
     """``"101,105,110-120"`` (the command-line form) as an IdSet.
 
@@ -148,6 +183,31 @@ def read_id_file(path: str | Path) -> tuple[int, ...]:
     if not out:
         raise ReadError("expected point ids, found none", path=path)
     return tuple(dict.fromkeys(out))
+
+
+def read_dispersion_ids(path: str | Path) -> tuple[int | str, ...]:
+    """Dispersion ids from a file of one id a line (``#`` starts a comment), in file order.
+
+    Each line is read by :func:`dispersion_id`; repeats are kept (the manifest names them).
+
+    Raises
+    ------
+    ManifestError
+        Naming the file and line of a word that is not a dispersion id, or an unreadable
+        file.
+    """
+    path = Path(path)
+    text = read_text(path, "dispersion id file", ManifestError)
+    out: list[int | str] = []
+    for lineno, line in enumerate(io.StringIO(text), start=1):
+        word = line.split("#", 1)[0].strip()
+        if not word:
+            continue
+        try:
+            out.append(dispersion_id(word))
+        except SelectionError as e:
+            raise ManifestError(f"one id a line: {e}", path=path, line=lineno) from None
+    return tuple(out)
 
 
 def write_id_file(target, point_ids: Sequence[int], header: Sequence[str] = ()) -> None:

@@ -53,8 +53,15 @@ Layout (format ``lsqi-prep-manifest/1``; paths are relative to the manifest)::
 
 With ``dispersions``, the ``source``, ``eigenvalues`` and ``geometry`` paths may hold
 ``{dispersion}`` with a Python format spec (``d{dispersion:03d}/t060.f06``); a dispersion id
-is an integer or a name of letters, digits, ``_``, ``-`` and ``.``.  Each dispersion is the
-manifest with its id put in (:meth:`Manifest.for_dispersion`); the files are checked then.
+is an integer or a name of letters, digits, ``_``, ``-`` and ``.``.  An id written as text
+(quoted, a line of the id file, ``nominal: "7"``) is the integer exactly when the text is
+canonical decimal (``-?(0|[1-9][0-9]*)``): ``"-1"`` is -1, ``"007"`` stays the name ``007``
+(:func:`lsqi_prep.ids.dispersion_id`).  Each dispersion is the manifest
+with its id put in (:meth:`Manifest.for_dispersion`); the files are checked then.
+
+Integers are YAML 1.1's, read by :mod:`lsqi_prep.yamlutil`, which refuses the ones that are
+not plain decimal (``010``, octal 8; ``0x10``; ``1_000``; ``1:30``, base 60) rather than read
+them as another number: quote them for text (``ids: ["010"]``).
 
 Unknown or duplicate keys are errors naming the file and line.
 
@@ -99,12 +106,11 @@ import functools
 import hashlib
 import io
 import math
-import re
 from pathlib import Path
 
 from .errors import ManifestError, SelectionError
 from .gridpoints import SELECTION_METHODS
-from .ids import IdSet, read_id_file
+from .ids import IdSet, dispersion_id, read_dispersion_ids, read_id_file
 from .textio import read_text
 from .yamlutil import check_keys, line_of, load_yaml, require_mapping
 
@@ -152,7 +158,6 @@ _SEGMENT_KEYS = ("name", "from", "event", "modes", "gridpoints")
 SHARE = ("segment", "model", "all")
 _SELECTION_KEYS = ("method", "refine", "max_count")
 _DISPERSION_KEYS = ("ids", "range", "file", "nominal", "gridpoints", "sample", "table")
-_DISPERSION_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 _CANDIDATE_KEYS = ("radius", "axis_point", "axis_direction", "box", "load_path", "exclude", "force")
 
 
@@ -413,6 +418,12 @@ class Manifest:
         """
         if self.dispersions is None:
             raise ManifestError("has no 'dispersions'", path=str(self.path))
+        try:
+            dispersion = dispersion_id(dispersion)
+        except SelectionError as e:
+            raise ManifestError(
+                f"dispersions: {e}", path=str(self.path), line=self.dispersions.line
+            ) from None
         if dispersion not in self.dispersions.ids:
             raise ManifestError(
                 f"dispersions: {dispersion!r} is not one of the set's ids",
@@ -715,11 +726,10 @@ def _path(value, p, ctx, base) -> Path:
 
 
 def _dispersion_id(value, p, ctx):
-    if isinstance(value, int) and not isinstance(value, bool):
-        return value
-    if isinstance(value, str) and _DISPERSION_NAME.fullmatch(value):
-        return int(value) if value.isdigit() else value
-    ctx.fail(p, f"expected a dispersion id (an integer or a name), found {value!r}")
+    try:
+        return dispersion_id(value)
+    except SelectionError as e:
+        ctx.fail(p, str(e))
 
 
 def _dispersions(value, ctx, base) -> DispersionSpec:
@@ -743,19 +753,7 @@ def _dispersions(value, ctx, base) -> DispersionSpec:
         ids = list(range(a, b + 1))
     else:
         f = _path(value["file"], (*p, "file"), ctx, base)
-        text = read_text(f, "dispersion id file", ManifestError)
-        ids = []
-        for n, line in enumerate(text.splitlines(), 1):
-            word = line.split("#", 1)[0].strip()
-            if not word:
-                continue
-            if not _DISPERSION_NAME.fullmatch(word):
-                raise ManifestError(
-                    f"expected one dispersion id a line (an integer or a name), found {word!r}",
-                    path=str(f),
-                    line=n,
-                )
-            ids.append(int(word) if word.isdigit() else word)
+        ids = list(read_dispersion_ids(f))
         if not ids:
             ctx.fail((*p, "file"), f"expected dispersion ids in {f}, found none")
     seen = set()

@@ -1,4 +1,5 @@
-"""Dispersion ids as manifests write them: YAML 1.1 integers that are not plain decimal."""
+"""Dispersion ids as manifests write them: YAML 1.1 integers that are not plain decimal, and
+the one rule for an id given as text."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from click.testing import CliRunner
 
 from lsqi_prep.check.config import load_config
 from lsqi_prep.cli import main
-from lsqi_prep.errors import ManifestError
+from lsqi_prep.errors import ManifestError, SelectionError
+from lsqi_prep.ids import dispersion_id, read_dispersion_ids
 from lsqi_prep.manifest import load_manifest
 from lsqi_prep.yamlutil import load_yaml
 
@@ -100,3 +102,75 @@ def test_build_of_an_octal_id_exits_2_without_a_traceback(tmp_path):
     assert r.exit_code == 2, r.output
     assert "line 2: '010' is the octal number 8" in r.output and "Traceback" not in r.output
     assert not (tmp_path / "out").exists()
+
+
+# ------------------------------------------------------ the one id rule
+@pytest.mark.parametrize(
+    ("value", "expected"),
+    [
+        (7, 7),
+        (-1, -1),
+        ("7", 7),
+        ("-1", -1),
+        ("0", 0),
+        ("-0", 0),
+        ("007", "007"),
+        ("00", "00"),
+        ("-01", "-01"),
+        ("mc0012", "mc0012"),
+        ("1.5", "1.5"),
+        ("7x", "7x"),
+    ],
+)
+def test_an_id_is_an_integer_exactly_when_its_text_is_canonical_decimal(value, expected):
+    got = dispersion_id(value)
+    assert got == expected and type(got) is type(expected)
+
+
+@pytest.mark.parametrize("value", [True, 1.0, "a b", "+3", "", "d/1", None])
+def test_what_is_no_dispersion_id(value):
+    with pytest.raises(SelectionError, match="expected a dispersion id"):
+        dispersion_id(value)
+
+
+def test_ids_list_file_and_nominal_follow_one_rule(tmp_path):
+    listed = load_manifest(
+        _manifest(tmp_path, '{ids: ["007", "-1", "12", 5, mc1], nominal: "007"}')
+    )
+    assert listed.dispersions.ids == ("007", -1, 12, 5, "mc1")
+    assert listed.dispersions.nominal == "007"
+    filed = load_manifest(_manifest(tmp_path, "{file: ids.txt}", **{"ids.txt": "007\n-1\n12\n"}))
+    assert filed.dispersions.ids == ("007", -1, 12)
+    ranged = load_manifest(_manifest(tmp_path, "{range: [-1, 1], nominal: '-1'}"))
+    assert ranged.dispersions.ids == (-1, 0, 1) and ranged.dispersions.nominal == -1
+
+
+def test_a_quoted_zero_padded_id_finds_its_own_folder(tmp_path):
+    (tmp_path / "d007").mkdir()
+    (tmp_path / "d007" / "t.f06").write_text("")
+    man = load_manifest(_manifest(tmp_path, '{ids: ["007"]}', source="d{dispersion}/t.f06"))
+    one = man.for_dispersion("007")
+    assert one.models[0].source == (tmp_path / "d007" / "t.f06").absolute()
+    assert one.dispersion == "007" and man.dispersions.table_name("007") == "007.h5"
+
+
+def test_for_dispersion_reads_an_id_given_as_text_by_the_rule(tmp_path):
+    man = load_manifest(_manifest(tmp_path, "{ids: [7, -1, '007']}"))
+    assert man.for_dispersion("7").dispersion == 7
+    assert man.for_dispersion("-1").dispersion == -1
+    assert man.for_dispersion("007").dispersion == "007"
+    with pytest.raises(
+        ManifestError, match="line 2: dispersions: '07' is not one of the set's ids"
+    ):
+        man.for_dispersion("07")
+    with pytest.raises(ManifestError, match="line 2: dispersions: expected a dispersion id"):
+        man.for_dispersion("a b")
+
+
+def test_an_id_file_names_its_line_of_a_bad_id(tmp_path):
+    f = tmp_path / "ids.txt"
+    f.write_text("1\n# c\n a b \n")
+    with pytest.raises(
+        ManifestError, match=r"ids.txt, line 3: one id a line: expected a dispersion id"
+    ):
+        read_dispersion_ids(f)
