@@ -34,6 +34,8 @@ MAX_FILTER_IDS = 1_000_000
 
 _TOKEN = re.compile(r"[\s,]+")
 
+#: Most ids a dispersed set may hold (a range, an ids list or an id file).
+MAX_DISPERSIONS = 1_000_000
 _DISPERSION_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 _DECIMAL = re.compile(r"-?(?:0|[1-9][0-9]*)")
 
@@ -193,8 +195,8 @@ def read_dispersion_ids(path: str | Path) -> tuple[int | str, ...]:
     Raises
     ------
     ManifestError
-        Naming the file and line of a word that is not a dispersion id, or an unreadable
-        file.
+        Naming the file and line of a word that is not a dispersion id, an unreadable file,
+        or more than :data:`MAX_DISPERSIONS` ids (with their count).
     """
     path = Path(path)
     text = read_text(path, "dispersion id file", ManifestError)
@@ -203,6 +205,14 @@ def read_dispersion_ids(path: str | Path) -> tuple[int | str, ...]:
         word = line.split("#", 1)[0].strip()
         if not word:
             continue
+        if len(out) == MAX_DISPERSIONS:
+            more = sum(1 for rest in io.StringIO(text) if rest.split("#", 1)[0].strip())
+            raise ManifestError(
+                f"{more} dispersion ids, more than a set may hold ({MAX_DISPERSIONS}); "
+                "the first one over is on this line",
+                path=path,
+                line=lineno,
+            )
         try:
             out.append(dispersion_id(word))
         except SelectionError as e:

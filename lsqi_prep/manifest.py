@@ -56,8 +56,9 @@ With ``dispersions``, the ``source``, ``eigenvalues`` and ``geometry`` paths may
 is an integer or a name of letters, digits, ``_``, ``-`` and ``.``.  An id written as text
 (quoted, a line of the id file, ``nominal: "7"``) is the integer exactly when the text is
 canonical decimal (``-?(0|[1-9][0-9]*)``): ``"-1"`` is -1, ``"007"`` stays the name ``007``
-(:func:`lsqi_prep.ids.dispersion_id`).  Each dispersion is the manifest
-with its id put in (:meth:`Manifest.for_dispersion`); the files are checked then.
+(:func:`lsqi_prep.ids.dispersion_id`).  A set holds at most 1,000,000 ids.  Each dispersion
+is the manifest with its id put in (:meth:`Manifest.for_dispersion`); the files are checked
+then.
 
 Integers are YAML 1.1's, read by :mod:`lsqi_prep.yamlutil`, which refuses the ones that are
 not plain decimal (``010``, octal 8; ``0x10``; ``1_000``; ``1:30``, base 60) rather than read
@@ -110,7 +111,7 @@ from pathlib import Path
 
 from .errors import ManifestError, SelectionError
 from .gridpoints import SELECTION_METHODS
-from .ids import IdSet, dispersion_id, read_dispersion_ids, read_id_file
+from .ids import MAX_DISPERSIONS, IdSet, dispersion_id, read_dispersion_ids, read_id_file
 from .textio import read_text
 from .yamlutil import check_keys, line_of, load_yaml, require_mapping
 
@@ -732,6 +733,11 @@ def _dispersion_id(value, p, ctx):
         ctx.fail(p, str(e))
 
 
+def _too_many(count: int, p, ctx) -> None:
+    if count > MAX_DISPERSIONS:
+        ctx.fail(p, f"{count} dispersion ids, more than a set may hold ({MAX_DISPERSIONS})")
+
+
 def _dispersions(value, ctx, base) -> DispersionSpec:
     p = ("dispersions",)
     value = ctx.mapping(value, p, _DISPERSION_KEYS)
@@ -742,6 +748,7 @@ def _dispersions(value, ctx, base) -> DispersionSpec:
         items = value["ids"]
         if not isinstance(items, list) or not items:
             ctx.fail((*p, "ids"), f"expected a non-empty list of ids, found {items!r}")
+        _too_many(len(items), (*p, "ids"), ctx)
         ids = [_dispersion_id(v, (*p, "ids", i), ctx) for i, v in enumerate(items)]
     elif "range" in value:
         r = value["range"]
@@ -750,6 +757,7 @@ def _dispersions(value, ctx, base) -> DispersionSpec:
         a, b = (ctx.number(v, (*p, "range", j), integer=True) for j, v in enumerate(r))
         if b < a:
             ctx.fail((*p, "range"), f"expected first <= last, found {r!r}")
+        _too_many(b - a + 1, (*p, "range"), ctx)
         ids = list(range(a, b + 1))
     else:
         f = _path(value["file"], (*p, "file"), ctx, base)

@@ -1,5 +1,5 @@
 """Dispersion ids as manifests write them: YAML 1.1 integers that are not plain decimal, and
-the one rule for an id given as text."""
+the one rule for an id given as text, and the size of a set."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+from lsqi_prep import ids, manifest
 from lsqi_prep.check.config import load_config
 from lsqi_prep.cli import main
 from lsqi_prep.errors import ManifestError, SelectionError
@@ -174,3 +175,42 @@ def test_an_id_file_names_its_line_of_a_bad_id(tmp_path):
         ManifestError, match=r"ids.txt, line 3: one id a line: expected a dispersion id"
     ):
         read_dispersion_ids(f)
+
+
+# ------------------------------------------------------------ set size
+def test_a_huge_range_is_a_manifest_error_with_its_count(tmp_path):
+    p = _manifest(tmp_path, "{range: [0, 100000000000]}")
+    with pytest.raises(
+        ManifestError,
+        match=r"m.yaml, line 2: dispersions.range: 100000000001 dispersion ids, "
+        r"more than a set may hold \(1000000\)",
+    ):
+        load_manifest(p)
+    r = CliRunner().invoke(main, ["build", str(p), "-o", str(tmp_path / "out")])
+    assert r.exit_code == 2 and "100000000001 dispersion ids" in r.output, r.output
+
+
+def test_the_limit_itself_is_accepted(tmp_path):
+    man = load_manifest(_manifest(tmp_path, "{range: [1, 1000000]}"))
+    assert len(man.dispersions.ids) == ids.MAX_DISPERSIONS == 1_000_000
+
+
+def test_an_id_file_over_the_limit_names_the_line_and_the_count(tmp_path):
+    f = tmp_path / "ids.txt"
+    f.write_text("# a comment\n" + "".join(f"{i}\n" for i in range(ids.MAX_DISPERSIONS + 2)))
+    with pytest.raises(
+        ManifestError,
+        match=r"ids.txt, line 1000002: 1000002 dispersion ids, more than a set may hold "
+        r"\(1000000\); the first one over is on this line",
+    ):
+        read_dispersion_ids(f)
+
+
+def test_an_ids_list_over_the_limit_names_its_line(tmp_path, monkeypatch):
+    monkeypatch.setattr(manifest, "MAX_DISPERSIONS", 3)
+    with pytest.raises(
+        ManifestError,
+        match=r"line 2: dispersions.ids: 4 dispersion ids, more than a set may hold \(3\)",
+    ):
+        load_manifest(_manifest(tmp_path, "{ids: [1, 2, 3, 4]}"))
+    assert len(load_manifest(_manifest(tmp_path, "{ids: [1, 2, 3]}")).dispersions.ids) == 3
