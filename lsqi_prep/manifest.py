@@ -56,9 +56,11 @@ With ``dispersions``, the ``source``, ``eigenvalues`` and ``geometry`` paths may
 is an integer or a name of letters, digits, ``_``, ``-`` and ``.``.  An id written as text
 (quoted, a line of the id file, ``nominal: "7"``) is the integer exactly when the text is
 canonical decimal (``-?(0|[1-9][0-9]*)``): ``"-1"`` is -1, ``"007"`` stays the name ``007``
-(:func:`lsqi_prep.ids.dispersion_id`).  A set holds at most 1,000,000 ids.  Each dispersion
-is the manifest with its id put in (:meth:`Manifest.for_dispersion`); the files are checked
-then.
+(:func:`lsqi_prep.ids.dispersion_id`).  A set holds at most 1,000,000 ids.  Every template
+(paths and ``table``) is formatted with every id when the manifest is loaded, so a spec that
+does not fit one id (``{dispersion:03d}`` and the name ``mc0012``) is a manifest error; each
+dispersion is the manifest with its id put in (:meth:`Manifest.for_dispersion`), and its
+files are checked then.
 
 Integers are YAML 1.1's, read by :mod:`lsqi_prep.yamlutil`, which refuses the ones that are
 not plain decimal (``010``, octal 8; ``0x10``; ``1_000``; ``1:30``, base 60) rather than read
@@ -107,6 +109,7 @@ import functools
 import hashlib
 import io
 import math
+import string
 from pathlib import Path
 
 from .errors import ManifestError, SelectionError
@@ -159,6 +162,8 @@ _SEGMENT_KEYS = ("name", "from", "event", "modes", "gridpoints")
 SHARE = ("segment", "model", "all")
 _SELECTION_KEYS = ("method", "refine", "max_count")
 _DISPERSION_KEYS = ("ids", "range", "file", "nominal", "gridpoints", "sample", "table")
+#: The model paths that may hold ``{dispersion}``.
+_TEMPLATED = ("source", "eigenvalues", "geometry")
 _CANDIDATE_KEYS = ("radius", "axis_point", "axis_direction", "box", "load_path", "exclude", "force")
 
 
@@ -365,7 +370,7 @@ class DispersionSpec:
     line: int | None = None
 
     def table_name(self, dispersion) -> str:
-        return self.table.format(dispersion=dispersion)
+        return _fill(self.table, dispersion)
 
     def selection_sample(self) -> tuple:
         """The ids a joint selection is made over: the nominal, then ``sample`` others spread
@@ -664,6 +669,8 @@ def _parse(path: Path, text: str, dispersion=None, folder: Path | None = None) -
         ctx.check_files = dispersion is not None
 
     models = _models(data["models"], ctx, base)
+    if dispersions is not None and dispersion is None:
+        _check_templates(data["models"], dispersions.ids, ctx)
     modes = _modes(data.get("modes"), ctx, ("modes",))
     grids = _gridpoints(data["gridpoints"], ctx, base, ("gridpoints",))
     comps = data.get("components", [2, 3])
@@ -698,8 +705,23 @@ def _parse(path: Path, text: str, dispersion=None, folder: Path | None = None) -
     )
 
 
+#: What ``str.format`` raises for a template that does not fit an id (TypeError and
+#: AttributeError from a field nested in a format spec, ``{dispersion:{dispersion[0]}}``).
+_MISFITS = (KeyError, IndexError, ValueError, TypeError, AttributeError)
+
+
+def _fill(template: str, dispersion) -> str:
+    """``template`` with ``dispersion`` put in; one of ``_MISFITS`` (for
+    :func:`_template_problem`) when it does not fit."""
+    for _, field, _, _ in string.Formatter().parse(template):
+        if field is not None and field != "dispersion":
+            # ``{dispersion[0]}`` or ``{dispersion.real}`` would index into the id.
+            raise (IndexError() if field == "" else KeyError(field))
+    return template.format(dispersion=dispersion)
+
+
 def _template_problem(e: Exception, dispersion) -> str:
-    """What is wrong with a ``{dispersion}`` template that ``str.format`` refused."""
+    """What is wrong with a ``{dispersion}`` template that :func:`_fill` refused."""
     if isinstance(e, KeyError):
         return f"unknown field {{{e.args[0]}}} (the one field is {{dispersion}})"
     if isinstance(e, IndexError):
@@ -710,20 +732,61 @@ def _template_problem(e: Exception, dispersion) -> str:
     return str(e)  # unbalanced braces, say
 
 
+def _misfit(value: str, dispersion, e: Exception) -> str:
+    return (
+        f"expected a path with {{dispersion}} (and a format spec fitting the id "
+        f"{dispersion!r}), found {value!r}: {_template_problem(e, dispersion)}"
+    )
+
+
 def _path(value, p, ctx, base) -> Path:
     ctx.string(value, p)
     if ctx.dispersed:
         try:
-            value = value.format(dispersion=ctx.dispersion)
-        except (KeyError, IndexError, ValueError) as e:
-            ctx.fail(
-                p,
-                f"expected a path with {{dispersion}} (and a format spec fitting the id "
-                f"{ctx.dispersion!r}), found {value!r}: {_template_problem(e, ctx.dispersion)}",
-            )
+            value = _fill(value, ctx.dispersion)
+        except _MISFITS as e:
+            ctx.fail(p, _misfit(value, ctx.dispersion, e))
     elif "{dispersion" in value:
         ctx.fail(p, f"{value!r} uses {{dispersion}}, but the manifest has no 'dispersions'")
     return base / value
+
+
+def _check_templates(models, ids, ctx) -> None:
+    """Every model path template formats with every id (only the formatting: a missing file
+    stays its dispersion's failure).  ``models`` is the document's list, in file order, as
+    :func:`_models` accepted it for the nominal.
+
+    Only the fields of a template can fail, so templates are told apart by their fields
+    (``d{dispersion:03d}/t060.f06`` and ``.../t075.f06`` are formatted once per id).
+    """
+    first_misfit: dict[str, tuple | None] = {}
+    for i, item in enumerate(models):
+        for key in _TEMPLATED:
+            value = item.get(key)
+            if not isinstance(value, str):
+                continue
+            fields = "".join(
+                "{" + f + (f"!{conv}" if conv else "") + (f":{spec}" if spec else "") + "}"
+                for _, f, spec, conv in string.Formatter().parse(value)
+                if f is not None
+            )
+            if fields not in first_misfit:
+                first_misfit[fields] = _first_misfit(fields, ids)
+            if first_misfit[fields] is not None:
+                dispersion, e = first_misfit[fields]
+                ctx.fail(("models", i, key), _misfit(value, dispersion, e))
+
+
+def _first_misfit(fields: str, ids) -> tuple | None:
+    """``(id, error)`` of the first id ``fields`` does not format with, or None."""
+    if not fields:
+        return None
+    for d in ids:
+        try:
+            fields.format(dispersion=d)
+        except _MISFITS as e:
+            return d, e
+    return None
 
 
 def _dispersion_id(value, p, ctx):
@@ -790,7 +853,7 @@ def _dispersions(value, ctx, base) -> DispersionSpec:
     for v in spec.ids:
         try:
             t = spec.table_name(v)
-        except (KeyError, IndexError, ValueError) as e:
+        except _MISFITS as e:
             ctx.fail(
                 (*p, "table"),
                 f"cannot name the table of dispersion {v!r}: {_template_problem(e, v)}",

@@ -1,5 +1,5 @@
 """Dispersion ids as manifests write them: YAML 1.1 integers that are not plain decimal, and
-the one rule for an id given as text, and the size of a set."""
+the one rule for an id given as text, the size of a set, and templates checked for every id."""
 
 from __future__ import annotations
 
@@ -214,3 +214,49 @@ def test_an_ids_list_over_the_limit_names_its_line(tmp_path, monkeypatch):
     ):
         load_manifest(_manifest(tmp_path, "{ids: [1, 2, 3, 4]}"))
     assert len(load_manifest(_manifest(tmp_path, "{ids: [1, 2, 3]}")).dispersions.ids) == 3
+
+
+# ----------------------------------------------- templates, every id up front
+@pytest.mark.parametrize("key", ["source", "eigenvalues", "geometry"])
+def test_a_path_template_that_does_not_fit_a_later_id_is_a_manifest_error(tmp_path, key):
+    (tmp_path / "x.f06").write_text("")
+    p = tmp_path / "m.yaml"
+    extra = "" if key == "source" else f', {key}: "d{{dispersion:03d}}/t.f06"'
+    source = "d{dispersion:03d}/t.f06" if key == "source" else "x.f06"
+    p.write_text(
+        "dispersions: {ids: [1, 2, mc0012, mc0013]}\n"
+        "models:\n"
+        "  - {name: a, time: 0.0, source: x.f06}\n"
+        f'  - {{name: b, time: 1.0, source: "{source}"{extra}}}\n'
+        "gridpoints: [101]\n"
+    )
+    with pytest.raises(
+        ManifestError,
+        match=rf"m.yaml, line 4: models\[1\].{key}: expected a path with \{{dispersion\}} "
+        r"\(and a format spec fitting the id 'mc0012'\), found 'd\{dispersion:03d\}/t.f06': "
+        r"a format spec that does not fit dispersion 'mc0012' \(a str\)",
+    ):
+        load_manifest(p)
+
+
+def test_templates_are_checked_for_formatting_only_not_for_files(tmp_path):
+    for d in (1, 3):
+        (tmp_path / f"d{d:03d}.f06").write_text("")
+    man = load_manifest(_manifest(tmp_path, "{range: [1, 3]}", source="d{dispersion:03d}.f06"))
+    assert man.dispersions.ids == (1, 2, 3)
+    with pytest.raises(ManifestError, match=r"found no file at .*d002.f06"):
+        man.for_dispersion(2)
+    assert man.for_dispersion(3).models[0].source.name == "d003.f06"
+
+
+@pytest.mark.parametrize(
+    ("source", "message"),
+    [
+        ("d{dispersion[0]}.f06", r"unknown field \{dispersion\[0\]\}"),
+        ("d{dispersion.real}.f06", r"unknown field \{dispersion.real\}"),
+        ("d{dispersion:{dispersion[0]}}.f06", r"fitting the id 1\)"),
+    ],
+)
+def test_a_field_that_indexes_into_the_id_is_a_manifest_error(tmp_path, source, message):
+    with pytest.raises(ManifestError, match=r"line 4: models\[0\].source: .*" + message):
+        load_manifest(_manifest(tmp_path, "{ids: [1, a]}", source=source))
