@@ -436,7 +436,7 @@ class Manifest:
                 path=str(self.path),
                 line=self.dispersions.line,
             )
-        return _parse(self.path, self.text, dispersion, self.folder)
+        return _parse(self.path, self.text, dispersion, self.folder, self.dispersions)
 
     def named_segment(self, name: str) -> SegmentSpec | None:
         """The named segment model ``name`` belongs to (None before the first one)."""
@@ -648,9 +648,17 @@ def _yaml(name: str, text: str) -> tuple:
     return copy.deepcopy(data), dict(lines)
 
 
-def _parse(path: Path, text: str, dispersion=None, folder: Path | None = None) -> Manifest:
+def _parse(
+    path: Path,
+    text: str,
+    dispersion=None,
+    folder: Path | None = None,
+    spec: DispersionSpec | None = None,
+) -> Manifest:
     """The manifest in ``text``; with ``dispersion``, that dispersion's files.  Paths are
-    relative to ``folder`` (default: the manifest's own)."""
+    relative to ``folder`` (default: the manifest's own).  ``spec`` is the set's
+    ``dispersions`` as parsed before (a dispersion's expansion does not read and check the
+    whole id list again: that would make a set of n dispersions cost n**2)."""
     name = str(path)
     data, lines = _yaml(name, text)
     ctx = _Ctx(name, lines)
@@ -663,7 +671,7 @@ def _parse(path: Path, text: str, dispersion=None, folder: Path | None = None) -
         ctx.fail(("format",), f"expected {FORMAT!r}, found {data['format']!r}")
     dispersions = None
     if data.get("dispersions") is not None:
-        dispersions = _dispersions(data["dispersions"], ctx, base)
+        dispersions = spec if spec is not None else _dispersions(data["dispersions"], ctx, base)
         ctx.dispersed = True
         ctx.dispersion = dispersions.nominal if dispersion is None else dispersion
         ctx.check_files = dispersion is not None
@@ -852,13 +860,17 @@ def _dispersions(value, ctx, base) -> DispersionSpec:
     names = {}
     for v in spec.ids:
         try:
-            t = spec.table_name(v)
+            # The fields are checked with the nominal (the first id); then str.format.
+            t = spec.table_name(v) if not names else spec.table.format(dispersion=v)
         except _MISFITS as e:
             ctx.fail(
                 (*p, "table"),
                 f"cannot name the table of dispersion {v!r}: {_template_problem(e, v)}",
             )
-        if Path(t).is_absolute() or ".." in Path(t).parts or not t.endswith(".h5"):
+        # An id holds no '/', so only the nominal's name or one with '..' can leave the folder.
+        if (not names or ".." in t or not t.endswith(".h5")) and (
+            Path(t).is_absolute() or ".." in Path(t).parts or not t.endswith(".h5")
+        ):
             ctx.fail((*p, "table"), f"expected a relative name ending in .h5, found {t!r}")
         if t in names:
             ctx.fail((*p, "table"), f"dispersions {names[t]!r} and {v!r} both get table {t!r}")

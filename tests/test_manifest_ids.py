@@ -260,3 +260,11 @@ def test_templates_are_checked_for_formatting_only_not_for_files(tmp_path):
 def test_a_field_that_indexes_into_the_id_is_a_manifest_error(tmp_path, source, message):
     with pytest.raises(ManifestError, match=r"line 4: models\[0\].source: .*" + message):
         load_manifest(_manifest(tmp_path, "{ids: [1, a]}", source=source))
+
+
+def test_a_dispersion_expands_without_reading_the_id_list_again(tmp_path):
+    p = _manifest(tmp_path, "{file: ids.txt}", **{"ids.txt": "4\n5\n"})
+    man = load_manifest(p)
+    (tmp_path / "ids.txt").unlink()
+    one = man.for_dispersion(5)
+    assert one.dispersion == 5 and one.dispersions is man.dispersions
