@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import numbers
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -128,7 +129,7 @@ def dispersion_id(value) -> int | str:
     SelectionError
         ``value`` is neither (a bool, a float, a name with other characters).
     """
-    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
         return int(value)
     if isinstance(value, str) and _DISPERSION_NAME.fullmatch(value):
         return int(value) if _DECIMAL.fullmatch(value) else value
