@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import bisect
 import math
-import numbers
-import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import NamedTuple
@@ -28,6 +26,7 @@ import numpy as np
 from .dispersions.index import NAME as INDEX_NAME
 from .dispersions.index import read_index
 from .errors import SelectionError, TableError, listed
+from .ids import dispersion_id
 from .lsqi import CASES, SecularProblem
 from .modeset import file_sha256
 from .table import TableModel, read_table
@@ -516,29 +515,6 @@ def _names_a_set(p: Path) -> bool:
     return p.is_dir() or p.name == INDEX_NAME
 
 
-#: An id written as canonical decimal is that integer (the manifest's rule).
-_INTEGER_ID = re.compile(r"-?(0|[1-9][0-9]*)")
-
-
-def _dispersion_id(dispersion) -> int | str:
-    """The id ``dispersion`` stands for: an int as given, a str of canonical decimal as that
-    int (``"1"`` is 1, ``"007"`` stays ``"007"``), any other str as a name.
-
-    Raises
-    ------
-    SelectionError
-        Anything else, bools and floats among them (``1.0`` and ``True`` are not the id 1).
-    """
-    if isinstance(dispersion, str):
-        return int(dispersion) if _INTEGER_ID.fullmatch(dispersion) else dispersion
-    if isinstance(dispersion, numbers.Integral) and not isinstance(dispersion, bool):
-        return int(dispersion)
-    raise SelectionError(
-        f"dispersion: expected an int or a str, found {dispersion!r} "
-        f"(a {type(dispersion).__name__})"
-    )
-
-
 class TableSet:
     """A dispersed set built by ``lsqi-prep build`` (one table per dispersion, ``index.json``).
 
@@ -575,7 +551,7 @@ class TableSet:
     def __contains__(self, dispersion) -> bool:
         """Whether ``dispersion`` is an id of the set (built or failed); opens no table."""
         try:
-            return _dispersion_id(dispersion) in self._entries
+            return dispersion_id(dispersion) in self._entries
         except SelectionError:
             return False
 
@@ -587,7 +563,7 @@ class TableSet:
         SelectionError
             Not an id (a bool, a float, ...), or no dispersion of the set.
         """
-        key = _dispersion_id(dispersion)
+        key = dispersion_id(dispersion)
         if key not in self._entries:
             raise SelectionError(
                 f"{self.folder}: no dispersion {key!r} in the set (it has {listed(self.ids)})"
@@ -622,7 +598,7 @@ class TableSet:
             The table file is gone, does not read or is not the one the index recorded
             (digest).
         """
-        d = _dispersion_id(dispersion)
+        d = dispersion_id(dispersion)
         e = self.entry(d)
         if e["status"] != "ok":
             raise SelectionError(

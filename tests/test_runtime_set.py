@@ -96,22 +96,21 @@ def test_an_id_given_as_canonical_text_is_the_integer(tables, given):
     assert tables.entry(given) is tables.entry(1)
 
 
-@pytest.mark.parametrize("given", ["01", "+1", " 1", "1.0", "1_0", "0x1"])
+@pytest.mark.parametrize("given", ["01", "1.0", "1_0", "0x1"])
 def test_non_canonical_text_stays_a_name(tables, given):
     with pytest.raises(SelectionError, match=rf"no dispersion {re.escape(repr(given))} in the set"):
         tables[given]
 
 
-@pytest.mark.parametrize(
-    ("given", "kind"), [(True, "bool"), (False, "bool"), (1.0, "float"), (2.5, "float")]
-)
-def test_bools_and_floats_are_refused(tables, given, kind):
-    with pytest.raises(
-        SelectionError, match=rf"expected an int or a str, found {given!r} \(a {kind}\)"
-    ):
+@pytest.mark.parametrize("given", ["+1", " 1", True, False, 1.0, 2.5])
+def test_what_is_no_id_is_refused(tables, given):
+    """Bools and floats are not the id 1, nor text no manifest could name (the rule of
+    :func:`lsqi_prep.ids.dispersion_id`)."""
+    with pytest.raises(SelectionError, match=r"expected a dispersion id \(an integer, or a name"):
         tables[given]
-    with pytest.raises(SelectionError, match=r"expected an int or a str"):
+    with pytest.raises(SelectionError, match=r"expected a dispersion id"):
         tables.entry(given)
+    assert given not in tables
 
 
 def test_named_ids_follow_the_rule(built):
