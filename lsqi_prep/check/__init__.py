@@ -34,24 +34,16 @@ import numpy as np
 from ..errors import LsqiError, SelectionError
 from ..factors import factor_model
 from ..gridpoints.plan import plan_fit
-from ..load import ModelFiles, prepare_in_order
+from ..load import prepare_in_order
 from ..manifest import Manifest, load_manifest
-from ..prepare import attach_companion
-from ..readers import pick_subcase, read_eigenvalues
-from ..readers.bdf import read_geometry
 from ..segments import event_between, plan_segments
 from .config import CheckConfig, load_config
 from .dispersions import DispersionView, dispersion_view, report_dispersions
 from .findings import CODES, Collector, Finding, exit_code
+from .inputs import check_model_files
+from .inputs import with_companion as _with_companion  # noqa: F401 (tests.fuzzing names it here)
 from .modelset import ModelInput, check_modelset
-from .modes import (
-    check_file,
-    check_geometry,
-    check_gridpoints,
-    check_left_out,
-    check_sets,
-    read_for_check,
-)
+from .modes import check_file, check_gridpoints, check_left_out
 from .report import to_json, to_junit, to_text
 from .tables import check_table, is_table_file
 
@@ -173,9 +165,9 @@ def _check_manifest(man, out: Collector, cfg: CheckConfig) -> None:
     """Each model's files (read once) with what the manifest says about them, then the model
     set prepared, segmented, gridpoints chosen and factored exactly as the build does it."""
     mfile = str(man.path)
-    files = [_model_files(spec, man, out, cfg) for spec in man.models]
-    for spec, mf in zip(man.models, files, strict=True):
-        if mf is None:
+    checked = [check_model_files(spec, man, out, cfg) for spec in man.models]
+    for spec, mf in zip(man.models, checked, strict=True):
+        if mf.files is None:
             out.add(
                 "MX009-skipped",
                 f"model {spec.name} cannot be read, so the model set is not checked",
@@ -183,6 +175,7 @@ def _check_manifest(man, out: Collector, cfg: CheckConfig) -> None:
                 model=spec.name,
             )
             return
+    files = [mf.files for mf in checked]
     prepared = []
     models = prepare_in_order(man, files, man.reader_filter())
     for spec in man.models:
@@ -252,74 +245,4 @@ def _record(pm, dofs, notes, transfer):
     try:
         return factor_model(pm, dofs, notes, transfer).record
     except LsqiError:
-        return None
-
-
-def _model_files(spec, man, out: Collector, cfg: CheckConfig) -> ModelFiles | None:
-    """Read a model's source, companion and geometry once, checking each as it comes."""
-    src = str(spec.source)
-    contents = read_for_check(spec.source, out, format=spec.format, label=spec.name)
-    if contents is None:
-        return None
-    sets = contents.sets
-    if spec.subcase is not None:
-        try:
-            sets = (pick_subcase(sets, spec.subcase, src),)
-        except LsqiError as e:
-            out.add("MS001-read", str(e), file=src, model=spec.name)
-            return None
-    companion = None
-    checked = sets
-    if spec.eigenvalues is not None:
-        try:
-            companion = tuple(read_eigenvalues(spec.eigenvalues))
-        except LsqiError as e:
-            out.add("MS004-printed", f"companion eigenvalue source: {e}", file=src, model=spec.name)
-        else:
-            checked = tuple(_with_companion(ms, companion, spec, out) for ms in sets)
-    res = check_sets(
-        src,
-        checked,
-        contents.tables,
-        out,
-        cfg,
-        declared_mass_normalized=spec.mass_normalized,
-        label=spec.name,
-    )
-    geometry = None
-    if spec.geometry is not None:
-        out.ran_on(src, ["GP005-geometry", "MS013-frame"])
-        geometry = _geometry(spec, out)
-        if geometry is not None:
-            grids = man.gridpoints_for(spec.name)
-            points = grids.points if grids.method == "explicit" else None
-            for ms, label in zip(res.sets, res.labels, strict=True):
-                check_geometry(ms, geometry, points, out, file=src, model=label)
-    return ModelFiles(spec, contents.format, sets, contents.tables, companion, geometry)
-
-
-def _with_companion(ms, tables, spec, out: Collector):
-    try:
-        return attach_companion(ms, tables, spec)
-    except LsqiError as e:
-        out.add(
-            "MS004-printed",
-            f"companion eigenvalue source: {e}",
-            file=str(spec.source),
-            model=spec.name,
-        )
-        return ms
-
-
-def _geometry(spec, out: Collector):
-    try:
-        return read_geometry(spec.geometry)
-    except LsqiError as e:
-        out.add(
-            "MS013-frame",
-            f"the geometry cannot be read, so the output frames of model "
-            f"{spec.name}'s grids are unknown: {e}",
-            file=str(spec.source),
-            model=spec.name,
-        )
         return None

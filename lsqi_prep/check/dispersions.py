@@ -14,7 +14,12 @@ subspaces), which gives per nominal mode the frequency it has in each dispersion
 - MD005 / MD006: the twang forecast (:func:`~.modelset.energy_forecast`, the runtime's
   transition on the models as the build stores them, at the gridpoints the build fits at) of
   every transition of every dispersion, the worst over the set per transition;
-- MD007: a dispersion that cannot be read or prepared.
+- MD007: a dispersion that cannot be read or prepared; MD008: the dispersions not compared
+  because the nominal cannot be read.
+
+Every dispersion's input files get the nominal's per-file checks (MS002 non-finite values and
+the rest, :func:`~.inputs.check_model_files`), in its task, as they are read for the
+comparison: each file is read once.
 
 Each dispersion is one task (:func:`view_dispersion`) on any engine of
 :mod:`lsqi_prep.dispersions.engines`, the command's own process by default: it reads the
@@ -37,14 +42,15 @@ import numpy as np
 
 from ..dispersions.engines import SerialEngine
 from ..dispersions.tasks import Settings, coordinator_settings, keeps, running
-from ..errors import LsqiError
+from ..errors import LsqiError, listed
 from ..factors import factor_model
 from ..gridpoints.plan import choose_jointly, plan_fit
-from ..load import fit_rows, load_models
+from ..load import fit_rows, load_models, prepare_in_order
 from ..manifest import Manifest
 from ..segments import plan_segments
 from .config import CheckConfig
-from .findings import Collector
+from .findings import CODES, Collector
+from .inputs import check_model_files
 from .modelset import ModelInput, energy_forecast, track_modes
 
 DISPERSION_CODES = (
@@ -55,6 +61,7 @@ DISPERSION_CODES = (
     "MD005-twang",
     "MD006-energy",
     "MD007-failed",
+    "MD008-uncompared",
 )
 
 
@@ -86,6 +93,12 @@ class DispersionView:
     gridpoints : dict or None
         The joint selection's figures (as a build writes them into ``index.json``), when the
         forecasts fit at points chosen jointly.
+    checked : dict
+        Dispersion id -> (findings, checks that ran) of the per-file checks of its input
+        files (:func:`~.inputs.check_model_files`, as the nominal's), in the manifest's order.
+    uncompared : list
+        The dispersions not compared with the nominal because the nominal cannot be read
+        (their files are checked all the same).
     """
 
     models: list
@@ -99,6 +112,8 @@ class DispersionView:
     forecasts: dict = dataclasses.field(default_factory=dict)
     failed: dict = dataclasses.field(default_factory=dict)
     gridpoints: dict | None = None
+    checked: dict = dataclasses.field(default_factory=dict)
+    uncompared: list = dataclasses.field(default_factory=list)
 
 
 def _model_inputs(man: Manifest, prepared, given=None, points=None) -> dict:
@@ -164,7 +179,8 @@ class ViewTask:
         ``"sample"``: a dispersion of a joint selection's sample, read before the points are
         chosen: its candidate rows come back instead of forecasts; ``"forecast"``: forecasts
         at the manifest's or the given points; ``"track"``: no forecasts (the joint points
-        could not be chosen).
+        could not be chosen); ``"files"``: only the per-file checks and the preparation (the
+        nominal cannot be read, so nothing is compared with it).
     settings : Settings
     """
 
@@ -194,6 +210,8 @@ class ViewResult:
         As :func:`_forecasts` gives them.
     held : (list of PreparedModel, list of (n,) int64) or None
         A sample dispersion's fit rows and each model's points at the pool.
+    findings, ran : tuple
+        The per-file checks of the dispersion's input files: what they found and which ran.
     """
 
     dispersion: object
@@ -204,6 +222,8 @@ class ViewResult:
     unmatched: list = dataclasses.field(default_factory=list)
     forecasts: dict = dataclasses.field(default_factory=dict)
     held: tuple | None = None
+    findings: tuple = ()
+    ran: tuple = ()
 
 
 #: The nominal's manifest and prepared models of the last set a process compared with (a
@@ -223,17 +243,26 @@ def _nominal(man: Manifest):
 
 
 def view_dispersion(task: ViewTask) -> ViewResult:
-    """Read one dispersion and compare it with the nominal (never raises for bad input: a
-    dispersion that cannot be read or prepared is ``failed``)."""
+    """Read one dispersion, check its files as the nominal's are checked, and compare it with
+    the nominal (never raises for bad input: a dispersion that cannot be read or prepared is
+    ``failed``)."""
     d, cfg = task.dispersion, task.config
     with running(task.settings):
         try:
-            _, nominal = _nominal(task.manifest)
             dman = task.manifest.for_dispersion(d)
-            prepared = load_models(dman)
+            found, prepared, why = _read_dispersion(dman, d, cfg)
         except (LsqiError, OSError, UnicodeDecodeError) as e:
             return ViewResult(d, failed=str(e))
-        res = ViewResult(d)
+        checked = {"findings": tuple(found.findings), "ran": tuple(found.ran)}
+        if why is not None:
+            return ViewResult(d, failed=why, **checked)
+        if task.stage == "files":
+            return ViewResult(d, **checked)
+        try:
+            _, nominal = _nominal(task.manifest)
+        except (LsqiError, OSError, UnicodeDecodeError) as e:
+            return ViewResult(d, failed=str(e), **checked)
+        res = ViewResult(d, **checked)
         for nom, pm in zip(nominal, prepared, strict=True):
             rigid_n = np.isin(nom.modes.mode_ids, nom.info.get("rigid_modes", []))
             rigid_d = np.isin(pm.modes.mode_ids, pm.info.get("rigid_modes", []))
@@ -259,6 +288,53 @@ def view_dispersion(task: ViewTask) -> ViewResult:
             except LsqiError:
                 pass  # the model-set checks of the model report it
         return res
+
+
+def _read_dispersion(dman: Manifest, d, cfg: CheckConfig):
+    """A dispersion's files, each read once and checked as it comes
+    (:func:`~.inputs.check_model_files`, the nominal's checks), then its models prepared.
+
+    Returns ``(findings, prepared, why)``: a :class:`Collector` of the per-file checks,
+    the prepared models (None when the dispersion fails) and why it fails (None when it does
+    not): a file a build cannot read, or a mode set with NaN or infinite values (MS002) a
+    build cannot prepare.  A file that cannot be opened at all is reported by that reason
+    (MD007: the dispersion fails alone) instead of IO001 / IO002, which would mark the whole
+    input unreadable.  Of each file checked only the points the preparation reads are kept
+    (the manifest's reader filter), so one file is held whole at a time, as a build holds it.
+    """
+    found = Collector(cfg.severity)
+    points = dman.reader_filter()
+    why, files = [], []
+    for spec in dman.models:
+        checked = check_model_files(spec, dman, found, cfg, label=f"{d}/{spec.name}")
+        why.extend(f"model {spec.name}: {w}" for w in checked.unread)
+        if not checked.unread and not checked.finite:
+            why.append(f"model {spec.name}: NaN or infinite values in its mode set (MS002)")
+        files.append(None if why else _kept(checked.files, points))
+    gone = {f.file for f in found.findings if CODES[f.code].unreadable}
+    if gone:
+        kept = Collector(cfg.severity)
+        kept.absorb(
+            [f for f in found.findings if f.file not in gone],
+            [r for r in found.ran if r[0] not in gone],
+        )
+        found = kept
+    if why:
+        return found, None, "; ".join(why)
+    try:
+        return found, list(prepare_in_order(dman, files, points)), None
+    except LsqiError as e:
+        return found, None, str(e)
+
+
+def _kept(mf, points):
+    """``mf`` with only the subcase it is prepared from, at ``points`` (None: all)."""
+    if points is None:
+        return mf
+    try:
+        return dataclasses.replace(mf, sets=(mf.modes(points),))
+    except LsqiError:
+        return mf  # no such subcase: preparing it says so
 
 
 @dataclasses.dataclass(frozen=True)
@@ -321,19 +397,6 @@ def dispersion_view(
             what = "read" if ok else "failed"
             progress(count[0], len(spec.ids), f"dispersion {d}: {what}", "check")
 
-    try:
-        nominal_man, nominal = _nominal(man)
-    except (LsqiError, OSError, UnicodeDecodeError) as e:
-        view = DispersionView([], {}, {})
-        view.failed[spec.nominal] = str(e)
-        tried(spec.nominal, False)
-        return view
-    tried(spec.nominal, True)
-    view = DispersionView(
-        [(pm.spec.name, pm.spec.time) for pm in nominal],
-        {pm.spec.name: pm.modes.mode_ids for pm in nominal},
-        {pm.spec.name: pm.modes.frequencies_hz for pm in nominal},
-    )
     results: dict = {}
     forecasts: dict = {}
 
@@ -344,6 +407,24 @@ def dispersion_view(
 
     def view_task(d, stage, given=None):
         return ViewTask(man, d, cfg, given, stage, settings)
+
+    try:
+        nominal_man, nominal = _nominal(man)
+    except (LsqiError, OSError, UnicodeDecodeError) as e:
+        # Nothing to compare with; every dispersion's files are checked all the same.
+        view = DispersionView([], {}, {})
+        view.failed[spec.nominal] = str(e)
+        tried(spec.nominal, False)
+        run(view_task(d, "files") for d in spec.ids[1:])
+        view.uncompared = list(spec.ids[1:])
+        _gather(view, spec.ids, results, forecasts)
+        return view
+    tried(spec.nominal, True)
+    view = DispersionView(
+        [(pm.spec.name, pm.spec.time) for pm in nominal],
+        {pm.spec.name: pm.modes.mode_ids for pm in nominal},
+        {pm.spec.name: pm.modes.frequencies_hz for pm in nominal},
+    )
 
     given = None
     first: list = []
@@ -387,22 +468,7 @@ def dispersion_view(
     stage = "forecast" if given is not None or not joint else "track"
     run(view_task(d, stage, given) for d in spec.ids[1:] if d not in early)
 
-    # Put together in the manifest's order (the same view whatever order results came in).
-    for d in spec.ids:
-        if isinstance(forecasts.get(d), str):  # its worker died: reported, tracking kept
-            view.failed[d] = f"its forecasts were not made: {forecasts[d]}"
-        elif d in forecasts:
-            _worst(view, d, forecasts[d])
-        res = results.get(d)
-        if res is None:
-            continue
-        if res.failed is not None:
-            view.failed[d] = res.failed
-            continue
-        _worst(view, d, res.forecasts)
-        view.swaps.extend((d, name, involved) for name, involved in res.swaps)
-        view.unmatched.extend((d, *u) for u in res.unmatched)
-    view.dispersions = [d for d in spec.ids[1:] if d in results and results[d].failed is None]
+    _gather(view, spec.ids, results, forecasts)
     k = {name: ids.size for name, ids in view.mode_ids.items()}
     for j, (name, _) in enumerate(view.models):
         f = [results[d].frequency_hz[j] for d in view.dispersions]
@@ -410,6 +476,31 @@ def dispersion_view(
         view.frequency_hz[name] = np.array(f).reshape(-1, k[name])
         view.mac[name] = np.array(m).reshape(-1, k[name])
     return view
+
+
+def _gather(view: DispersionView, ids, results: dict, forecasts: dict) -> None:
+    """Put what the tasks found together in the manifest's order (the same view whatever
+    order the results came in)."""
+    for d in ids:
+        if isinstance(forecasts.get(d), str):  # its worker died: reported, tracking kept
+            view.failed[d] = f"its forecasts were not made: {forecasts[d]}"
+        elif d in forecasts:
+            _worst(view, d, forecasts[d])
+        res = results.get(d)
+        if res is None:
+            continue
+        if res.findings or res.ran:
+            view.checked[d] = (res.findings, res.ran)
+        if res.failed is not None:
+            view.failed[d] = res.failed
+            continue
+        _worst(view, d, res.forecasts)
+        view.swaps.extend((d, name, involved) for name, involved in res.swaps)
+        view.unmatched.extend((d, *u) for u in res.unmatched)
+    compared = not view.uncompared
+    view.dispersions = [
+        d for d in ids[1:] if compared and d in results and results[d].failed is None
+    ]
 
 
 def _matches(tr, nom, disp) -> tuple[np.ndarray, np.ndarray]:
@@ -436,11 +527,23 @@ def _best_match(tr, i: int, nom, disp) -> tuple[float | None, str]:
 
 
 def report_dispersions(view: DispersionView, out: Collector, cfg: CheckConfig, file: str) -> None:
-    """MD001..MD007 from a :class:`DispersionView`."""
+    """The per-file findings of the dispersions' files, then MD001..MD008, from a
+    :class:`DispersionView`."""
+    for found, ran in view.checked.values():
+        out.absorb(found, ran)
     out.ran_on(file, DISPERSION_CODES)
     c = cfg.modelset
     for d, message in view.failed.items():
         out.add("MD007-failed", f"dispersion {d}: {message}", file=file, model=str(d))
+    if view.uncompared:
+        out.add(
+            "MD008-uncompared",
+            f"dispersion(s) {listed(view.uncompared)} not compared with the nominal, which "
+            "cannot be read (MD007): their files are checked, but no frequency spread, mode "
+            "order, match or forecast is reported",
+            file=file,
+            value=len(view.uncompared),
+        )
     ids = view.dispersions
     for name, _ in view.models:
         f = view.frequency_hz[name]

@@ -169,6 +169,12 @@ CODES: Mapping[str, CheckCode] = _codes(
         "dispersed set: worst energy ratios and LSQI residual of a transition over the dispersions",
     ),
     ("MD007-failed", ERROR, "dispersed set: a dispersion's models cannot be read or prepared"),
+    (
+        "MD008-uncompared",
+        WARNING,
+        "dispersed set: the nominal cannot be read, so no dispersion is compared with it (their "
+        "files are checked)",
+    ),
     ("TB001-invalid", ERROR, "the table fails schema or checksum validation"),
     ("TB002-factors", ERROR, "stored GSVD factors fail their identities (MATH.md section 5)"),
     ("TB003-version", ERROR, "the table's format version is not supported"),
@@ -206,6 +212,15 @@ class Collector:
                 raise ValueError(f"code: expected a registered code, found {code!r}")
             if self.enabled(code):
                 self._ran.setdefault((file, code), None)
+
+    def absorb(self, findings: Iterable[Finding], ran: Iterable[tuple]) -> None:
+        """Take the findings and checks that ran of another collector with the same
+        severities (one a worker process filled), in their order."""
+        for file, code in ran:
+            self.ran_on(file, [code])
+        for f in findings:
+            self.ran_on(f.file, [f.code])
+            self.findings.append(f)
 
     def add(self, code: str, message: str, *, severity: str | None = None, **fields) -> None:
         """Record a finding; ``severity`` defaults to the code's, then the override applies."""

@@ -24,12 +24,15 @@ from .findings import ERROR, WARNING, Collector
 
 __all__ = [
     "FileResult",
+    "Unreadable",
     "check_file",
     "check_geometry",
     "check_gridpoints",
     "check_left_out",
     "check_modeset",
     "model_label",
+    "open_for_check",
+    "read_for_check",
     "rigid_body_mask",
 ]
 
@@ -667,35 +670,53 @@ def check_file(
     )
 
 
+@dataclasses.dataclass(frozen=True)
+class Unreadable:
+    """Why :func:`open_for_check` could not read a file: the finding's code and message."""
+
+    code: str
+    message: str
+
+
 def read_for_check(
     path: str | Path, out: Collector, *, format: str | None = None, label: str | None = None
 ):
     """The file's :class:`~lsqi_prep.readers.FileContents`, or None with a finding (IO001,
     IO002 or MS001) saying why it cannot be read."""
+    got = open_for_check(path, out, format=format, label=label)
+    return None if isinstance(got, Unreadable) else got
+
+
+def open_for_check(
+    path: str | Path, out: Collector, *, format: str | None = None, label: str | None = None
+):
+    """As :func:`read_for_check`, but the :class:`Unreadable` the finding was made from
+    instead of None (for a caller that reports it in other words too)."""
     file = str(path)
     out.ran_on(file, ["IO001-missing", "IO002-format", "MS001-read"])
-    p = Path(path)
+    got = _open(Path(path), format)
+    if isinstance(got, Unreadable):
+        model = label if got.code == "MS001-read" else None
+        out.add(got.code, got.message, file=file, model=model)
+    return got
+
+
+def _open(p: Path, format: str | None):
     if not p.exists() or p.is_dir():
         what = "no such file" if not p.exists() else "expected a file, found a directory"
-        out.add("IO001-missing", what, file=file)
-        return None
+        return Unreadable("IO001-missing", what)
     try:
         reader = readers.detect_format(p) if format is None else readers.formats()[format]
     except ReadError as e:
-        out.add("IO002-format", str(e), file=file)
-        return None
+        return Unreadable("IO002-format", str(e))
     except KeyError:
-        out.add(
-            "IO002-format",
-            f"format {format!r} is not one of {sorted(readers.formats())}",
-            file=file,
+        return Unreadable(
+            "IO002-format", f"format {format!r} is not one of {sorted(readers.formats())}"
         )
-        return None
     try:
         return readers.read_file(p, format=reader.name)
     except LsqiError as e:
-        out.add("MS001-read", str(e), file=file, model=label)
-        return None
+        return Unreadable("MS001-read", str(e))
 
 
 def check_sets(
