@@ -1,5 +1,6 @@
 """``check --manifest`` on a dispersed set: every dispersion's files get the nominal's per-file
-checks (on every engine, each file read once), and a nominal that cannot be read is said so."""
+checks (on every engine, each file read once), a nominal that cannot be read is said so, and
+the plot numbers and breaks its lines as the report and the segments do."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from click.testing import CliRunner
 
 from lsqi_prep import load, readers
 from lsqi_prep.check import run_checks
+from lsqi_prep.check.dispersion_plot import figure_of
 from lsqi_prep.cli import main
 from lsqi_prep.dispersions.engines import ProcessEngine
 from lsqi_prep.samples import dispersed
@@ -154,3 +156,31 @@ def test_a_nominal_that_cannot_be_read_is_said_and_the_dispersions_files_checked
     assert {f.model for f in by["MD007-failed"]} == {"0", "2"}  # 2: its NaN
     assert "MD001-spread" not in by and report.dispersions.dispersions == []
     assert report.exit_code() >= 1
+
+
+def test_plot_numbers_the_modes_as_the_report_and_breaks_at_the_event(sample):
+    report = run_checks(manifest=sample / "manifest.yaml")
+    view = report.dispersions
+    assert [event for _, event in view.segments] == [None, "separation"]
+    reported = sorted({f.modes[0] for f in report.findings if f.code == "MD001-spread"})
+    fig = figure_of(view)
+    ax = fig.axes[0]
+    lines = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
+    labels = [ln.get_label() for ln in lines if not ln.get_label().startswith("_")]
+    assert labels == [f"mode {m}" for m in reported] == [f"mode {m}" for m in range(7, 17)]
+    for ln in lines:  # no line joins t120 to t125
+        assert list(ln.get_xdata()) in ([60.0, 75.0, 120.0], [125.0])
+    assert len(lines) == 2 * 10
+
+
+def test_plot_refuses_a_name_that_is_not_png_before_any_work(sample, tmp_path):
+    svg = tmp_path / "modes.svg"
+    r = _run("--manifest", tmp_path / "no-such.yaml", "--plot", svg)
+    assert r.exit_code == 2 and "--plot: expected a file name ending in .png" in r.output
+    assert str(svg) in r.output and "no-such.yaml" not in r.output
+    r = _run("--manifest", sample / "manifest.yaml", "--plot", svg)
+    assert r.exit_code == 2 and not svg.exists()
+    png = tmp_path / "modes.PNG"
+    r = _run("--manifest", sample / "manifest.yaml", "-q", "--plot", png)
+    assert r.exit_code == 0, r.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

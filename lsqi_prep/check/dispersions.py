@@ -99,6 +99,10 @@ class DispersionView:
     uncompared : list
         The dispersions not compared with the nominal because the nominal cannot be read
         (their files are checked all the same).
+    segments : list of (tuple of str, str or None)
+        The nominal's segments in flight order: their models and the label of the event
+        that starts each (None for the first).  Mode positions do not continue across an
+        event (each segment selects its modes afresh).
     """
 
     models: list
@@ -114,6 +118,7 @@ class DispersionView:
     gridpoints: dict | None = None
     checked: dict = dataclasses.field(default_factory=dict)
     uncompared: list = dataclasses.field(default_factory=list)
+    segments: list = dataclasses.field(default_factory=list)
 
 
 def _model_inputs(man: Manifest, prepared, given=None, points=None) -> dict:
@@ -425,6 +430,10 @@ def dispersion_view(
         {pm.spec.name: pm.modes.mode_ids for pm in nominal},
         {pm.spec.name: pm.modes.frequencies_hz for pm in nominal},
     )
+    view.segments = [
+        (seg.models, None if seg.event is None else seg.event.label)
+        for seg in plan_segments(nominal_man, [pm.modes.point_ids for pm in nominal])
+    ]
 
     given = None
     first: list = []

@@ -8,6 +8,7 @@ import click
 
 from ..atomic import atomic_path, atomic_text
 from ..check import run_checks
+from ..check.dispersion_plot import png_path
 from ..manifest import load_manifest
 from ._common import guarded, refuse_overwriting_inputs, set_progress
 
@@ -37,8 +38,10 @@ from ._common import guarded, refuse_overwriting_inputs, set_progress
     "--plot",
     type=click.Path(dir_okay=False),
     default=None,
-    help="Dispersed manifest: a PNG of frequency against flight time per mode with the "
-    "dispersion band and the mode swaps (needs matplotlib).",
+    metavar="PNG",
+    help="Dispersed manifest: a PNG (the name must end in .png) of frequency against flight "
+    "time per mode, numbered as the report numbers them, with the dispersion band, the mode "
+    "swaps and the events (needs matplotlib).",
 )
 @click.option(
     "--progress/--no-progress",
@@ -70,6 +73,8 @@ def check(files, manifest, config, as_json, junit, plot, progress, jobs, schedul
     Exit status: 0 no errors, 1 errors found (or warnings, with --strict), 2 bad usage or
     unreadable input.  Finding codes: schemas/check-codes.md.
     """
+    if plot is not None:
+        png_path(plot)  # before any work: the plot is a PNG
     man = None if manifest is None else load_manifest(manifest)
     inputs = list(files) + ([] if config is None else [config])
     refuse_overwriting_inputs(junit, inputs + list(man.inputs() if man else ()), "--junit")
@@ -93,7 +98,7 @@ def check(files, manifest, config, as_json, junit, plot, progress, jobs, schedul
         if engine is not None:
             engine.close()
     if plot is not None:
-        from ..check.dispersion_plot import plot_dispersions
+        from ..check.dispersion_plot import plot_dispersions  # imports matplotlib
 
         with atomic_path(plot, suffix=".png") as tmp:
             plot_dispersions(report.dispersions, tmp)
