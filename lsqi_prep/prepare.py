@@ -109,7 +109,8 @@ class FitRegion:
 
 
 def rigid_body_mass(ms: ModeSet, rigid: np.ndarray) -> float | None:
-    """The total mass the rigid-body modes imply, or None when they do not span translations.
+    """The total mass the rigid-body modes imply, or None when they do not span translations
+    (or hold values that are not finite).
 
     Mass-normalized rigid-body modes ``Phi_R`` span the rigid translations: a unit translation
     ``u`` along a basic axis is ``Phi_R q`` with ``u^T M u = q^T q`` the total mass.  ``q`` is
@@ -127,6 +128,8 @@ def rigid_body_mass(ms: ModeSet, rigid: np.ndarray) -> float | None:
         return None
     on = np.isin(ms.dofs[:, 0], ms.point_ids[ms.point_types == "G"]) & (ms.dofs[:, 1] > 0)
     phi = ms.shapes[on][:, rigid]
+    if not np.isfinite(phi).all():  # damaged values: no answer (the checks name them)
+        return None
     comps = ms.dofs[on, 1]
     masses = []
     for axis in (1, 2, 3):

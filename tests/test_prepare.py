@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
 import pytest
 
 from lsqi_prep.errors import SelectionError
 from lsqi_prep.manifest import ModelSpec, ModeSelection
-from lsqi_prep.prepare import attach_companion, prepare_model
+from lsqi_prep.prepare import attach_companion, prepare_model, rigid_body_mass, rigid_mask
 from lsqi_prep.readers import read, read_eigenvalues
 from tests.conftest import REAL_NASTRAN
 
@@ -36,3 +39,16 @@ def test_a_different_run_is_refused_by_its_eigenvalues():
         SelectionError, match=r"modes.f06: mode \d+ has eigenvalue .* not the same run"
     ):
         attach_companion(ms, tables, spec)
+
+
+def test_rigid_body_mass_of_values_that_are_not_finite_is_no_answer():
+    """A NaN in a rigid-body mode is a damaged file for the checks to name, not a crash of
+    the mass estimate (numpy's least squares does not converge on it)."""
+    root = Path(__file__).resolve().parents[1] / "sample_fems"
+    ms = read(root / "t060.f06")
+    ms = ms.mass_normalized()
+    rigid = rigid_mask(ms.frequencies_hz)
+    assert rigid.sum() == 6 and rigid_body_mass(ms, rigid) > 0
+    shapes = ms.shapes.copy()
+    shapes[3, int(np.flatnonzero(rigid)[0])] = np.nan
+    assert rigid_body_mass(ms.replace(shapes=shapes), rigid) is None
