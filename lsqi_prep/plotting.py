@@ -3,6 +3,8 @@ drawn: it is the optional ``plot`` extra, and importing it costs start-up time."
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from .errors import LsqiError
 
 
@@ -24,3 +26,20 @@ def pyplot(what: str):
             f"{what} needs matplotlib: install it (pip install 'lsqi-prep[plot]')"
         ) from exc
     return plt
+
+
+def png_path(path) -> Path:
+    """``path`` as a :class:`~pathlib.Path`; the plot is a PNG, so its name must end in
+    ``.png`` (any case).
+
+    Raises
+    ------
+    LsqiError
+        Another name (``modes.svg`` would hold PNG bytes under a name that promises SVG).
+    """
+    p = Path(path)
+    if p.suffix.lower() != ".png":
+        raise LsqiError(
+            f"--plot: expected a file name ending in .png (the plot is a PNG), found {str(path)!r}"
+        )
+    return p

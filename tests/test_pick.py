@@ -145,6 +145,14 @@ def test_plot(auto, doc):
         assert (tmp / f"pick-{s['name']}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_a_plot_not_named_png_is_refused_before_any_work(auto):
+    tmp, path = auto
+    res = _run(path, "--plot", tmp / "svg-plot.svg", "-o", tmp / "svg-ids.txt")
+    assert res.exit_code == 2, res.output
+    assert "--plot: expected a file name ending in .png (the plot is a PNG)" in res.output
+    assert not list(tmp.glob("svg-*"))
+
+
 def test_plot_without_matplotlib_exits_2(auto, monkeypatch):
     tmp, path = auto
     real = importlib.util.find_spec

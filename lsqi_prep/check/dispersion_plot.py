@@ -8,25 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LsqiError
-from ..plotting import pyplot
-
-
-def png_path(path) -> Path:
-    """``path`` as a :class:`~pathlib.Path`; the plot is a PNG, so its name must end in
-    ``.png`` (any case).
-
-    Raises
-    ------
-    LsqiError
-        Another name (``modes.svg`` would hold PNG bytes under a name that promises SVG).
-    """
-    p = Path(path)
-    if p.suffix.lower() != ".png":
-        raise LsqiError(
-            f"--plot: expected a file name ending in .png (the plot is a PNG), found {str(path)!r}"
-        )
-    return p
+from ..plotting import png_path, pyplot
 
 
 def _label(ids: list) -> str:

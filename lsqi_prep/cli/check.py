@@ -8,8 +8,8 @@ import click
 
 from ..atomic import atomic_path, atomic_text
 from ..check import run_checks
-from ..check.dispersion_plot import png_path
 from ..manifest import load_manifest
+from ..plotting import png_path
 from ._common import guarded, refuse_overwriting_inputs, set_progress
 
 

@@ -27,6 +27,7 @@ from ..gridpoints.plot import plot_selection
 from ..ids import IdSet, parse_id_list, read_id_file, write_id_file
 from ..load import load_models
 from ..manifest import SHARE, load_manifest
+from ..plotting import png_path
 from ..segments import plan_segments
 from ._common import dumps, guarded, refuse_overwriting_inputs, refuse_stdout
 
@@ -219,7 +220,8 @@ class _Box(click.ParamType):
     "--plot",
     type=click.Path(dir_okay=False),
     default=None,
-    help="Write a PNG of the points and the conditioning (needs matplotlib).",
+    help="Write a PNG (the name must end in .png) of the points and the conditioning "
+    "(needs matplotlib).",
 )
 @guarded
 def pick(
@@ -253,6 +255,8 @@ def pick(
         raise click.UsageError("give --count or --cond-below, not both")
     if all_points and ids_file is not None:
         raise click.UsageError("give --all-points or --ids-file, not both")
+    if plot is not None:
+        png_path(plot)  # before any work: the plot is a PNG
     if plot is not None and importlib.util.find_spec("matplotlib") is None:
         raise LsqiError(
             "--plot needs matplotlib, which is not installed (pip install 'lsqi-prep[plot]')"

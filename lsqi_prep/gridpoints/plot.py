@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SelectionError
-from ..plotting import pyplot
+from ..plotting import png_path, pyplot
 
 
 def plot_selection(
@@ -113,7 +113,7 @@ def plot_selection(
     a1.legend(fontsize=8)
     fig.suptitle(title or f"{result.chosen.n_points} points, {result.chosen.n_rows} rows")
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
+    out = png_path(path)
+    fig.savefig(out, dpi=110, format="png")
     plt.close(fig)
     return out
