@@ -954,6 +954,37 @@ def test_cli_an_interrupted_build_says_what_the_index_holds(sample, tmp_path, mo
     assert index["dispersions"][2]["message"] == "not built: the build was interrupted"
 
 
+def test_an_interrupted_resume_keeps_the_entries_it_did_not_reach(sample, tmp_path):
+    """A resume stopped early must not cost the next one the tables it never looked at."""
+    work = tmp_path / "set"
+    shutil.copytree(sample, work)
+    out = tmp_path / "out"
+    man = load_manifest(work / "manifest.yaml")
+    build_set(man, out, SerialEngine(), settings=SETTINGS)
+    first = json.loads((out / "index.json").read_text())["dispersions"]
+    src = work / "d000" / "t060.f06"
+    src.write_text(src.read_text().replace("DISPERSION 0", "DISPERSION 0 (rerun)"))
+
+    def stop(i, n, what, stage):
+        if i == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        build_set(man, out, SerialEngine(), resume=True, progress=stop, settings=SETTINGS)
+    entries = json.loads((out / "index.json").read_text())["dispersions"]
+    assert entries[0]["status"] == "ok" and entries[0]["inputs"] != first[0]["inputs"]
+    assert entries[1:] == first[1:]  # not reached: as the earlier build recorded them
+    again = build_set(man, out, SerialEngine(), resume=True, settings=SETTINGS)
+    assert again.skipped == 4
+    # A manifest that changed in between: what was not reached is not built, as before.
+    (work / "manifest.yaml").write_text((work / "manifest.yaml").read_text() + "# edited\n")
+    edited = load_manifest(work / "manifest.yaml")
+    with pytest.raises(KeyboardInterrupt):
+        build_set(edited, out, SerialEngine(), resume=True, progress=stop, settings=SETTINGS)
+    entries = json.loads((out / "index.json").read_text())["dispersions"]
+    assert [e["status"] for e in entries] == ["ok", "failed", "failed", "failed"]
+
+
 def test_check_view_a_mode_a_dispersion_lacks_is_unmatched(sample, tmp_path):
     """A dispersion whose model has one mode fewer (out of its band, say): the nominal mode no
     mode continues is MD004 for that dispersion, naming its best MAC, and its spread is over

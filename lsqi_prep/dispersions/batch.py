@@ -345,9 +345,12 @@ def _build_set(man, folder, engine, resume, progress, settings) -> SetSummary:
                 what = "kept" if res.skipped else res.status
                 progress(done, total, f"dispersion {task.dispersion}: {what}", "build")
     finally:
-        # Interrupted or not, the index says what was built (--resume then keeps it).
-        stop = "not built: the build was interrupted"
-        ordered = [results.get(d, DispersionResult(d, "failed", message=stop)) for d in spec.ids]
+        # Interrupted or not, the index says what was built (--resume then keeps it), and
+        # what an interrupted resume did not reach keeps its earlier entry.
+        ordered = [
+            results[d] if d in results else _unreached(d, previous.get(d), man, digest)
+            for d in spec.ids
+        ]
         path = _write(folder, man, spec, figures, digest, ordered)
     said.extend(_earlier_tables(folder, man, earlier))
     seconds = time.perf_counter() - t0
@@ -355,6 +358,29 @@ def _build_set(man, folder, engine, resume, progress, settings) -> SetSummary:
     return SetSummary(
         path, ordered, seconds, engine.name, engine.workers, figures, notes, kept is not None
     )
+
+
+def _unreached(d, prev: dict | None, man: Manifest, digest: str) -> DispersionResult:
+    """What the index says of a dispersion an interrupted build did not reach: its earlier
+    entry (``--resume``) when that was built from this manifest and gridpoint choice, so the
+    next ``--resume`` checks its table and inputs as usual and need not build it again; else
+    not built."""
+    if (
+        prev
+        and prev.get("status") == "ok"
+        and prev.get("manifest_sha256") == man.sha256
+        and prev.get("gridpoints_sha256", "") == digest
+    ):
+        return DispersionResult(
+            d,
+            "ok",
+            skipped=True,
+            sha256=prev.get("sha256"),
+            inputs=prev.get("inputs") or {},
+            findings=int(prev.get("findings", 0)),
+            gridpoints=prev.get("gridpoints"),
+        )
+    return DispersionResult(d, "failed", message="not built: the build was interrupted")
 
 
 def _lost_message(task: DispersionTask, message: str) -> str:
