@@ -55,7 +55,7 @@ def _digests(folder: Path) -> dict:
         ("build", "{m}", "-o", "{d}/link.h5"),
         ("build", "{m}", "-o", "{d}/hard.h5"),
         ("pick", "{m}", "-o", "{m}", "--random-sets", "5"),
-        ("pick", "{m}", "--plot", "{d}/t090.f06", "--random-sets", "5"),
+        ("pick", "{m}", "--plot", "{d}/link.png", "--random-sets", "5"),
         ("check", "{d}/t060.f06", "--junit", "{d}/t060.f06"),
         ("check", "--manifest", "{m}", "--junit", "{d}/t090.bdf"),
         ("convert", "{d}/t060.f06", "-o", "{d}/t060.f06"),
@@ -64,6 +64,7 @@ def _digests(folder: Path) -> dict:
 def test_an_output_that_is_an_input_is_refused_and_nothing_changes(sample, args):
     (sample / "sub").mkdir()
     os.symlink(sample / "t060.f06", sample / "link.h5")
+    os.symlink(sample / "t090.f06", sample / "link.png")  # a plot's name, an input's file
     os.link(sample / "t075.f06", sample / "hard.h5")
     before = _digests(sample)
     res = _run(*(a.format(m=sample / "m.yaml", d=sample) for a in args))
