@@ -19,6 +19,7 @@ from lsqi_prep.cli import main
 from lsqi_prep.dispersions.batch import build_set
 from lsqi_prep.dispersions.engines import DaskEngine, SerialEngine
 from lsqi_prep.dispersions.tasks import Settings
+from lsqi_prep.errors import LsqiError
 from lsqi_prep.manifest import load_manifest
 from lsqi_prep.samples import dispersed
 
@@ -166,12 +167,61 @@ def test_a_task_whose_workers_die_fails_alone(cluster):
         got = dict(engine.map(ns["dies_on_two"], range(4), lost=lambda task, message: message))
         # The nannies start the killed workers again: the cluster serves on.
         assert dict(engine.map(ns["dies_on_two"], [3])) == {3: 30}
+        notes = engine.notes()
     finally:
         engine.close()
         with distributed.Client(cluster, timeout=START_TIMEOUT) as client:
             client.wait_for_workers(2, timeout=START_TIMEOUT)  # both back before teardown
     assert {t: r for t, r in got.items() if t != 2} == {0: 0, 1: 10, 3: 30}
     assert "worker process died" in got[2]
+    # The user hears of it: the workers that left, and the task Dask gave up on.
+    assert any("Dask workers the build started with left the cluster" in n for n in notes), notes
+    assert any(" task(s) lost their Dask workers (KilledWorker" in n for n in notes), notes
+
+
+@pytest.mark.parametrize("address", ["bogus", "127.0.0.1", "tcp://127.0.0.1:x", "host:0"])
+def test_a_malformed_scheduler_address_is_refused_at_once(address):
+    t0 = time.monotonic()
+    with pytest.raises(LsqiError, match=r"expected a Dask scheduler's address, tcp://HOST:PORT"):
+        DaskEngine(address)
+    assert time.monotonic() - t0 < 10
+
+
+def test_a_bare_host_and_port_nothing_listens_on_is_refused_at_once():
+    with pytest.raises(LsqiError, match=r"cannot reach a Dask scheduler at '127.0.0.1:9'"):
+        DaskEngine("127.0.0.1:9")
+
+
+def test_a_cluster_without_workers_is_an_error_not_a_wait(tmp_path):
+    sched_file = tmp_path / "scheduler.json"
+    proc = subprocess.Popen(
+        [
+            DASK,
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--dashboard-address",
+            "127.0.0.1:0",
+            "--scheduler-file",
+            str(sched_file),
+        ],
+        env=_clean_env(),
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + START_TIMEOUT
+        while not sched_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        address = json.loads(sched_file.read_text())["address"]
+        with pytest.raises(LsqiError, match=r"has no workers \(waited 2 s\); start them with"):
+            DaskEngine(address, timeout=2.0)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
 
 
 def test_check_view_on_dask_gives_the_serial_findings(cluster, tmp_path):

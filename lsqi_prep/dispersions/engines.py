@@ -190,6 +190,17 @@ class DaskEngine:
                 f"--scheduler: cannot reach a Dask scheduler at {address!r}: {e}"
             ) from None
         threads = self._client.nthreads()
+        if not threads:  # workers may still be starting: wait for one, then say so
+            try:
+                self._client.wait_for_workers(1, timeout=timeout)
+            except (TimeoutError, OSError):
+                self._client.close()
+                raise LsqiError(
+                    f"--scheduler: the Dask cluster at {address!r} has no workers (waited "
+                    f"{timeout:g} s); start them with `dask worker {address}`"
+                ) from None
+            threads = self._client.nthreads()
+        self._started_with = set(threads)
         self.workers = max(1, sum(threads.values()))
         self._killed = 0  # tasks Dask gave up on because their workers died
         self.address = address
@@ -249,6 +260,16 @@ class DaskEngine:
         time the process pool does not spend (``make bench`` measures the workers' CPU time a
         build with it and without)."""
         said = []
+        try:
+            gone = self._started_with - set(self._client.nthreads())
+        except Exception:  # the scheduler is gone: nothing more to learn from it
+            gone = set()
+        if gone:
+            said.append(
+                f"{len(gone)} of the {len(self._started_with)} Dask workers the build started "
+                "with left the cluster during it (died, or were stopped); Dask ran their "
+                "tasks again elsewhere"
+            )
         if self._killed:
             said.append(
                 f"{self._killed} task(s) lost their Dask workers (KilledWorker: a worker died "
@@ -283,19 +304,27 @@ class DaskEngine:
 
 
 def _refused_at_once(address: str) -> None:
-    """Raise at once when nothing listens at a ``tcp://host:port`` address (Dask's client
-    would retry until its timeout, half a minute for a mistyped port).
+    """Raise at once when a TCP address (``tcp://host:port``, or ``host:port``, which Dask
+    reads as TCP) is malformed or nothing listens there: Dask's client would raise an
+    internal ``ValueError`` for the first, and retry until its timeout, half a minute, for a
+    mistyped port.
 
     Raises
     ------
     LsqiError
-        The connection is refused, or the host name does not resolve.
+        Not ``HOST:PORT``, the connection is refused, or the host name does not resolve.
     """
-    if not address.startswith("tcp://"):
+    scheme, sep, rest = address.partition("://")
+    if not sep:
+        scheme, rest = "tcp", address
+    if scheme != "tcp":
         return  # other transports: Dask's own connect decides
-    host, sep, port = address[len("tcp://") :].rstrip("/").rpartition(":")
-    if not sep or not port.isdigit():
-        return
+    host, sep, port = rest.rstrip("/").rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise LsqiError(
+            f"--scheduler: expected a Dask scheduler's address, tcp://HOST:PORT (as `dask "
+            f"scheduler` prints it), found {address!r}"
+        )
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=5.0).close()
     except (ConnectionRefusedError, socket.gaierror) as e:
