@@ -459,6 +459,27 @@ def test_resume_keeps_what_is_unchanged(sample, serial, tmp_path):
     assert fourth.skipped == 0 and (out / "d003.h5").read_bytes() == first[3]
 
 
+def test_resume_validates_only_tables_another_version_wrote(sample, tmp_path, monkeypatch):
+    """A kept table whose bytes are the ones this version wrote (by digest) is not validated
+    again (the same bytes give the same findings); one of another version is."""
+    import lsqi_prep.table as table_module
+
+    out = tmp_path / "out"
+    man = load_manifest(sample / "manifest.yaml")
+    build_set(man, out, SerialEngine(), settings=SETTINGS)
+    validated = []
+    real = table_module.validate_table
+    monkeypatch.setattr(
+        table_module, "validate_table", lambda p: validated.append(Path(p).name) or real(p)
+    )
+    assert build_set(man, out, SerialEngine(), resume=True, settings=SETTINGS).skipped == 4
+    assert validated == []
+    doc = json.loads((out / "index.json").read_text())
+    (out / "index.json").write_text(json.dumps({**doc, "tool_version": "0.0.1"}))
+    assert build_set(man, out, SerialEngine(), resume=True, settings=SETTINGS).skipped == 4
+    assert validated == [f"d{d:03d}.h5" for d in range(4)]
+
+
 def _auto(sample, tmp_path, extra: str) -> Path:
     text = (sample / "manifest.yaml").read_text()
     text = text.replace("d{dispersion:03d}/", str(sample) + "/d{dispersion:03d}/")

@@ -93,11 +93,13 @@ def _earlier(folder: Path) -> dict | None:
 
 
 def _entries(doc: dict | None) -> dict:
-    """The entries of an index by id, each with the index's manifest digest."""
+    """The entries of an index by id, each with the index's manifest digest and version."""
     if doc is None:
         return {}
-    sha = doc.get("manifest_sha256")
-    return {e["id"]: {**e, "manifest_sha256": sha} for e in doc["dispersions"]}
+    sha, version = doc.get("manifest_sha256"), doc.get("tool_version")
+    return {
+        e["id"]: {**e, "manifest_sha256": sha, "tool_version": version} for e in doc["dispersions"]
+    }
 
 
 def _earlier_tables(folder: Path, man: Manifest, earlier: dict | None) -> list[str]:

@@ -28,6 +28,7 @@ import os
 import time
 from pathlib import Path
 
+from .. import __version__
 from ..errors import LsqiError
 from ..manifest import Manifest
 from ..modeset import file_sha256
@@ -194,7 +195,9 @@ def selection_digest(gridpoints: tuple | None) -> str:
 
 
 def _unchanged(task: DispersionTask, man: Manifest) -> dict | None:
-    """The input digests when ``task.previous`` still describes a valid table, else None."""
+    """The input digests when ``task.previous`` still describes a valid table, else None:
+    the manifest, gridpoint choice, inputs and table bytes unchanged (by digest), and the
+    table valid by this version's rules (validated when another version wrote it)."""
     from ..table import validate_table
 
     prev = task.previous
@@ -210,7 +213,11 @@ def _unchanged(task: DispersionTask, man: Manifest) -> dict | None:
     digests = task.digests if task.digests is not None else _input_digests(man, {})
     if digests != prev.get("inputs") or file_sha256(out) != prev.get("sha256"):
         return None
-    if any(f.severity == "error" for f in validate_table(out)):
+    # The bytes this version wrote and checked: validating them again would find the same.
+    # A table of another version is validated by this one's rules.
+    if prev.get("tool_version") != __version__ and any(
+        f.severity == "error" for f in validate_table(out)
+    ):
         return None
     return digests
 
