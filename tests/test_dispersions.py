@@ -975,6 +975,42 @@ def test_cli_an_interrupted_build_says_what_the_index_holds(sample, tmp_path, mo
     assert index["dispersions"][2]["message"] == "not built: the build was interrupted"
 
 
+def test_an_interrupted_pool_build_records_what_its_workers_finish(sample, tmp_path):
+    """Ctrl-C in the coordinator: the dispersions already out finish and are in the index,
+    no table is written after it, and no more are started."""
+    out = tmp_path / "out"
+    calls = []
+
+    def stop(i, n, what, stage):
+        calls.append((stage, what))
+        if stage == "build" and i == 1:
+            raise KeyboardInterrupt
+
+    engine = ProcessEngine(2)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            build_set(
+                load_manifest(sample / "manifest.yaml"),
+                out,
+                engine,
+                progress=stop,
+                settings=SETTINGS,
+            )
+        index_time = (out / "index.json").stat().st_mtime_ns
+    finally:
+        engine.close()
+    entries = json.loads((out / "index.json").read_text())["dispersions"]
+    ok = {e["table"] for e in entries if e["status"] == "ok"}
+    assert len(ok) >= 2  # the first, and what was out beside it (a window of 4)
+    assert {p.name for p in out.glob("*.h5")} == ok
+    assert all(p.stat().st_mtime_ns <= index_time for p in out.glob("*.h5"))
+    notes = [w for st, w in calls if st == "note"]
+    assert notes == [
+        "interrupted: the dispersions running on the workers finish and go into index.json "
+        "(interrupt again to leave at once)"
+    ]
+
+
 def test_an_interrupted_resume_keeps_the_entries_it_did_not_reach(sample, tmp_path):
     """A resume stopped early must not cost the next one the tables it never looked at."""
     work = tmp_path / "set"

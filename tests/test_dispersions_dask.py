@@ -259,3 +259,25 @@ def test_workers_let_go_of_the_nominal_when_the_engine_closes(cluster, tmp_path)
         engine.close()
     with distributed.Client(cluster, timeout=START_TIMEOUT) as client:
         assert set(client.run(_kept).values()) == {0}
+
+
+def test_an_interrupted_dask_build_records_what_the_cluster_finishes(cluster, tmp_path):
+    dispersed.generate_dispersions(tmp_path / "set", 5, times=(60.0, 75.0))
+    out = tmp_path / "out"
+
+    def stop(i, n, what, stage):
+        if stage == "build" and i == 1:
+            raise KeyboardInterrupt
+
+    engine = DaskEngine(cluster)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            build_set(load_manifest(tmp_path / "set" / "manifest.yaml"), out, engine, progress=stop)
+        index_time = (out / "index.json").stat().st_mtime_ns
+    finally:
+        engine.close()
+    time.sleep(1.0)  # a task left running would write its table about now
+    entries = json.loads((out / "index.json").read_text())["dispersions"]
+    ok = {e["table"] for e in entries if e["status"] == "ok"}
+    assert len(ok) >= 2 and {p.name for p in out.glob("*.h5")} == ok
+    assert all(p.stat().st_mtime_ns <= index_time for p in out.glob("*.h5"))

@@ -185,11 +185,13 @@ def set_progress(terminal: bool, every: float = 10.0):
 
     def report(i, n, what, stage="build"):
         now = time.monotonic()
-        if stage == "choose":
+        if stage in ("choose", "note"):
             if state["open"]:  # a bar in the middle of its line
                 click.echo("", err=True)
                 state["open"] = False
             click.echo(what, err=True)
+            if stage == "note":
+                return
             if i == 0:
                 mark[1] = now
             else:

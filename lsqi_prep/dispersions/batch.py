@@ -37,7 +37,8 @@ from .tasks import (
 #: each dispersion of the sample whose inputs ``--resume`` found unchanged (to keep an earlier
 #: joint choice), ``"sample"`` after each dispersion of a joint gridpoint selection's sample is
 #: read, ``"choose"`` before (``done`` 0) and after (``done`` 1) the joint choice, with
-#: ``what`` saying what it does, and ``"build"`` after each dispersion is built or kept.
+#: ``what`` saying what it does, ``"build"`` after each dispersion is built or kept, and
+#: ``"note"`` with a line to show as it is (an interrupted build waiting for its workers).
 #: ``what`` ends in ``": failed"`` for a dispersion that failed.
 Progress = Callable[[int, int, str, str], None]
 
@@ -336,16 +337,29 @@ def _build_set(man, folder, engine, resume, progress, settings) -> SetSummary:
                 )
 
     total = len(spec.ids)
-    done = len(results)
+    done = [len(results)]
+
+    def record(task, res) -> None:
+        results[task.dispersion] = res
+        if res.status != "ok":  # a table of an earlier build is not this one's
+            Path(task.output).unlink(missing_ok=True)
+        done[0] += 1
+        if progress is not None:
+            what = "kept" if res.skipped else res.status
+            progress(done[0], total, f"dispersion {task.dispersion}: {what}", "build")
+
     try:
-        for task, res in engine.map(build_dispersion, tasks(), lost=_lost_dispersion):
-            results[task.dispersion] = res
-            if res.status != "ok":  # a table of an earlier build is not this one's
-                Path(task.output).unlink(missing_ok=True)
-            done += 1
+        try:
+            for task, res in engine.map(build_dispersion, tasks(), lost=_lost_dispersion):
+                record(task, res)
+        except KeyboardInterrupt:
+            # What runs on the workers finishes and is recorded, so that no table is written
+            # after the index; a second interrupt leaves at once.
             if progress is not None:
-                what = "kept" if res.skipped else res.status
-                progress(done, total, f"dispersion {task.dispersion}: {what}", "build")
+                progress(0, 0, _DRAINING, "note")
+            for task, res in engine.drain():
+                record(task, res)
+            raise
     finally:
         # Interrupted or not, the index says what was built (--resume then keeps it), and
         # what an interrupted resume did not reach keeps its earlier entry.
@@ -360,6 +374,12 @@ def _build_set(man, folder, engine, resume, progress, settings) -> SetSummary:
     return SetSummary(
         path, ordered, seconds, engine.name, engine.workers, figures, notes, kept is not None
     )
+
+
+_DRAINING = (
+    "interrupted: the dispersions running on the workers finish and go into index.json "
+    "(interrupt again to leave at once)"
+)
 
 
 def _unreached(d, prev: dict | None, man: Manifest, digest: str) -> DispersionResult:

@@ -1,7 +1,8 @@
 """Engines that run tasks: in this process, on a local process pool, on a Dask cluster.
 
 An engine maps a pure function over tasks and yields ``(task, result)`` as results come in
-(any order), and its ``notes()`` say what it noticed that a user may want to change (Dask
+(any order); after an interrupt its ``drain()`` yields the results of the tasks still running
+and starts no more; its ``notes()`` say what it noticed that a user may want to change (Dask
 workers that run the statistical profiler).  At most ``window`` tasks are out at once, so the
 coordinator holds a bounded number of tasks and results whatever the number of dispersions.
 The functions are the ones of :mod:`.tasks`: picklable in and out.
@@ -55,6 +56,10 @@ class SerialEngine:
         for task in tasks:
             yield task, fn(task)
 
+    def drain(self) -> Iterator[tuple]:
+        """After an interrupt: nothing runs beside the caller here."""
+        return iter(())
+
     def notes(self) -> list[str]:
         """What the engine noticed that a user may want to change (none here)."""
         return []
@@ -90,10 +95,12 @@ class ProcessEngine:
         self._ctx = ctx
         self._pool = concurrent.futures.ProcessPoolExecutor(jobs, mp_context=ctx)
         self._restarts = 0
+        self._out: dict = {}  # the futures of the running map, by task
 
     def map(self, fn: Callable, tasks: Iterable, lost: Lost | None = None) -> Iterator[tuple]:
         """``(task, fn(task))`` as results come in; see :data:`Lost` for a worker that dies."""
         pending: dict = {}
+        self._out = pending  # for drain()
         suspects: list = []  # in flight when a worker died: each is run again alone
         todo = iter(tasks)
         window = 2 * self.workers
@@ -140,6 +147,15 @@ class ProcessEngine:
                         suspects.append(task)
                 pending.clear()
                 self._restart()
+
+    def drain(self) -> Iterator[tuple]:
+        """After an interrupt: start no more tasks, and ``(task, result)`` of those already
+        running as each finishes (a task whose worker died is left out)."""
+        out, self._out = self._out, {}
+        running = {fut: task for fut, task in out.items() if not fut.cancel()}
+        for fut in concurrent.futures.as_completed(running):
+            if fut.exception() is None:
+                yield running[fut], fut.result()
 
     def _restart(self) -> None:
         """A new pool in place of one a dead worker broke."""
@@ -203,6 +219,7 @@ class DaskEngine:
         self._started_with = set(threads)
         self.workers = max(1, sum(threads.values()))
         self._killed = 0  # tasks Dask gave up on because their workers died
+        self._out: dict = {}  # the futures of the running map, by key
         self.address = address
         # Each worker gets ready now, while the coordinator imports the build's modules too (a
         # worker that is ready already returns at once).
@@ -215,13 +232,14 @@ class DaskEngine:
         on others first, up to its ``allowed-failures``) is run again alone, and is
         :data:`Lost` when it kills its workers again: Dask also fails a task that only shared
         a dying worker with the one that killed it."""
-        pending: dict = {}
+        pending: dict = {}  # key -> (task, future)
+        self._out = pending  # for drain()
         suspects: list = []
         todo = iter(tasks)
 
         def submit(task):
             fut = self._client.submit(fn, task, pure=False)
-            pending[fut.key] = task
+            pending[fut.key] = (task, fut)
             return fut
 
         first = [submit(t) for t in itertools.islice(todo, 2 * self.workers)]
@@ -229,7 +247,7 @@ class DaskEngine:
             return
         done = self._distributed.as_completed(first, loop=self._client.loop)
         for fut in done:
-            task = pending.pop(fut.key)
+            task, _ = pending.pop(fut.key)
             nxt = next(todo, None)
             try:
                 result = fut.result()
@@ -253,6 +271,21 @@ class DaskEngine:
             finally:
                 fut.release()
             yield task, result
+
+    def drain(self) -> Iterator[tuple]:
+        """After an interrupt: start no more tasks, and ``(task, result)`` of those sent to
+        the cluster as each finishes (a task Dask has started cannot be stopped: left, it
+        would write its table after the index; one that failed is left out)."""
+        out, self._out = self._out, {}
+        futures = {fut: task for task, fut in out.values()}
+        for fut in self._distributed.as_completed(list(futures), loop=self._client.loop):
+            try:
+                result = fut.result()
+            except Exception:
+                continue
+            finally:
+                fut.release()
+            yield futures[fut], result
 
     def notes(self) -> list[str]:
         """A note when tasks lost their workers, and when Dask's statistical profiler runs in
