@@ -872,7 +872,7 @@ def test_set_progress_lines(clock, capsys):
     lines; each stage's rate counts from the end of the one before."""
     from lsqi_prep.cli import _common
 
-    report = _common.set_progress(False, every=10.0)
+    report = _common.set_progress(False, every=10.0, beat=False)
     clock.now += 1.0
     report(1, 2, "dispersion 0: read", "check")
     clock.now += 1.0
@@ -897,10 +897,33 @@ def test_set_progress_lines(clock, capsys):
     ]
 
 
+def test_set_progress_off_a_terminal_says_where_work_stands_while_nothing_finishes(capsys):
+    """A long task or a stalled cluster is not silence: a line every ``every`` seconds."""
+    from lsqi_prep.cli import _common
+
+    report = _common.set_progress(False, every=0.2)
+    try:
+        time.sleep(0.5)
+        report(1, 5, "dispersion 0: ok", "build")
+        time.sleep(0.5)
+        report(0, 1, "gridpoints: choosing jointly over 10 models of 2 dispersions", "choose")
+        time.sleep(0.5)
+    finally:
+        report.close()
+    after = capsys.readouterr().err.splitlines()
+    time.sleep(0.5)
+    assert capsys.readouterr().err == ""  # closed: no more lines
+    assert after[0].startswith("working: waiting for the first results (")
+    i = after.index(next(line for line in after if line.startswith("build: 1/5")))
+    assert after[i + 1].startswith("build: 1/5 dispersions, 0 failed, still working (")
+    j = after.index("gridpoints: choosing jointly over 10 models of 2 dispersions")
+    assert after[j + 1].startswith("gridpoints: still choosing (")
+
+
 def test_set_progress_leaves_a_choice_out_of_the_stage_it_interrupts(clock, capsys):
     from lsqi_prep.cli import _common
 
-    report = _common.set_progress(False, every=1e9)
+    report = _common.set_progress(False, every=1e9, beat=False)
     clock.now += 1.0
     report(1, 2, "dispersion 0: read", "check")
     report(0, 1, "gridpoints: choosing", "choose")

@@ -11,6 +11,7 @@ import functools
 import os
 import select
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Iterable
@@ -173,30 +174,47 @@ _STAGES = {
 }
 
 
-def set_progress(terminal: bool, every: float = 10.0):
+def set_progress(terminal: bool, every: float = 10.0, beat: bool | None = None):
     """Progress of a dispersed set on stderr, stage by stage (``report(done, total, what,
     stage)``): a bar per stage on a terminal, else a plain line every ``every`` seconds and at
     the end of each stage; the joint gridpoint choice as a line when it starts and ends.  A
     stage's rate counts from the end of what came before it, and leaves out the time of a
-    choice that interrupts it."""
+    choice that interrupts it.
+
+    Off a terminal a line also comes every ``every`` seconds while nothing finishes (a thread
+    beside the work, ``beat``, default on there), saying where the work stands, so that a
+    long task or a stalled cluster is not silence.  Call ``report.close()`` when done.
+    """
     now = time.monotonic()
-    state = {"stage": None, "t0": now, "last": now, "failed": 0, "open": False}
+    state = {"stage": None, "t0": now, "last": now, "failed": 0, "open": False, "line": None}
     mark = [now, now]  # when the last stage or choice ended; when the running choice began
+    choosing = [False]
+    lock = threading.Lock()
+
+    def say(text: str, now: float) -> None:
+        state["last"] = now
+        click.echo(text, err=True)
 
     def report(i, n, what, stage="build"):
+        with lock:
+            _report(i, n, what, stage)
+
+    def _report(i, n, what, stage):
         now = time.monotonic()
         if stage in ("choose", "note"):
             if state["open"]:  # a bar in the middle of its line
                 click.echo("", err=True)
                 state["open"] = False
-            click.echo(what, err=True)
+            say(what, now)
             if stage == "note":
                 return
             if i == 0:
                 mark[1] = now
+                choosing[0] = True
             else:
                 state["t0"] += now - mark[1]
                 mark[0] = now
+                choosing[0] = False
             return
         if stage != state["stage"]:
             state.update(stage=stage, t0=mark[0], last=mark[0], failed=0)
@@ -205,6 +223,7 @@ def set_progress(terminal: bool, every: float = 10.0):
         rate = i / max(elapsed, 1e-9)
         eta = (n - i) / rate if rate > 0 else 0.0
         label, done = _STAGES.get(stage, (stage, ""))
+        state["line"] = (label, f"{i}/{n} dispersions{done}, {state['failed']} failed", i == n)
         tail = (
             f"{i}/{n} dispersions{done}, {state['failed']} failed, {rate:.2f}/s, {eta:.0f} s left"
         )
@@ -214,9 +233,37 @@ def set_progress(terminal: bool, every: float = 10.0):
             click.echo(f"\r{label}: [{bar}] {tail}\033[K", err=True, nl=(i == n))
             state["open"] = i != n
         elif now - state["last"] >= every or i == n:
-            state["last"] = now
-            click.echo(f"{label}: {tail} ({elapsed:.1f} s)", err=True)
+            say(f"{label}: {tail} ({elapsed:.1f} s)", now)
         if i == n:
             mark[0] = now
 
+    def beating(stop: threading.Event) -> None:
+        while not stop.wait(min(1.0, every)):
+            with lock:
+                now = time.monotonic()
+                if now - state["last"] < every:
+                    continue
+                line = state["line"]
+                if choosing[0]:
+                    text = f"gridpoints: still choosing ({now - mark[1]:.0f} s)"
+                elif line is None or line[2]:
+                    what = "first results" if line is None else "next stage's first results"
+                    text = f"working: waiting for the {what} ({now - mark[0]:.0f} s)"
+                else:
+                    label, where, _ = line
+                    text = f"{label}: {where}, still working ({now - state['t0']:.1f} s)"
+                say(text, now)
+
+    stop = threading.Event()
+    thread = None
+    if beat if beat is not None else not terminal:
+        thread = threading.Thread(target=beating, args=(stop,), daemon=True, name="progress")
+        thread.start()
+
+    def close() -> None:
+        stop.set()
+        if thread is not None:
+            thread.join()
+
+    report.close = close
     return report

@@ -86,15 +86,17 @@ def check(files, manifest, config, as_json, junit, plot, progress, jobs, schedul
         raise click.UsageError("--jobs, --scheduler: only with a dispersed --manifest")
     terminal = sys.stderr.isatty()
     show = dispersed and progress is not False and (progress or terminal)
-    shown = set_progress(terminal) if show else None
     engine = None
     if dispersed:
         from ..dispersions.engines import make_engine
 
         engine = make_engine(1 if jobs is None and scheduler is None else jobs, scheduler)
+    shown = set_progress(terminal) if show else None
     try:
         report = run_checks(files, manifest=man, config=config, progress=shown, engine=engine)
     finally:
+        if shown is not None:
+            shown.close()
         if engine is not None:
             engine.close()
     if plot is not None:

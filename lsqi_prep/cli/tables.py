@@ -193,17 +193,12 @@ def _build(text, manifest, output, progress, quiet, jobs, scheduler, resume, eng
 
         engine = make_engine(jobs, scheduler)
     started = time.time()
+    show = not quiet and (progress is None or progress)
+    shown = set_progress(terminal and progress is not False) if show else None
     try:
         from ..dispersions.batch import build_set
 
-        show = not quiet and (progress is None or progress)
-        summary = build_set(
-            man,
-            output,
-            engine,
-            resume=resume,
-            progress=set_progress(terminal and progress is not False) if show else None,
-        )
+        summary = build_set(man, output, engine, resume=resume, progress=shown)
     except KeyboardInterrupt:
         index = Path(output) / "index.json"
         if index.is_file() and index.stat().st_mtime >= started - 1.0:
@@ -213,6 +208,8 @@ def _build(text, manifest, output, progress, quiet, jobs, scheduler, resume, eng
             )
         raise
     finally:
+        if shown is not None:
+            shown.close()
         if own:
             engine.close()
     click.echo(set_text(summary))
