@@ -454,6 +454,7 @@ def test_resume_keeps_what_is_unchanged(sample, serial, tmp_path):
         main, ["build", str(work / "manifest.yaml"), "-o", str(out), "--resume", "-j", "1", "-q"]
     )
     assert r.exit_code == 0 and "4 ok (4 kept from an earlier build)" in r.output
+    assert "  gridpoints: the manifest's, the same in every dispersion" in r.output
     # Without --resume everything is built again, to the same bytes.
     fourth = build_set(man, out, SerialEngine(), settings=SETTINGS)
     assert fourth.skipped == 0 and (out / "d003.h5").read_bytes() == first[3]

@@ -87,7 +87,12 @@ def set_text(summary) -> str:
                 f"{len(group['ids'])} points, worst condition number {group['worst_cond']:.4g}"
             )
     else:
-        lines.append(f"  gridpoints: {g['method']}, per dispersion")
+        how = (
+            "the manifest's, the same in every dispersion"
+            if g["selection"] == "explicit"
+            else f"{g['method']}, chosen per dispersion"
+        )
+        lines.append(f"  gridpoints: {how}")
     warned = sum(r.findings for r in res)
     if warned:
         lines.append(f"  {warned} warning(s) in the tables (index.json: findings)")
