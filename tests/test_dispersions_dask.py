@@ -35,10 +35,42 @@ def _clean_env() -> dict:
     return {k: v for k, v in os.environ.items() if k not in drop}
 
 
+def _scheduler(d: Path, env: dict, stderr) -> tuple[subprocess.Popen, str]:
+    """A Dask scheduler on 127.0.0.1 (its dashboard too) and its address, once it has one."""
+    sched_file = d / "scheduler.json"
+    proc = subprocess.Popen(
+        [
+            DASK,
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--dashboard-address",
+            "127.0.0.1:0",
+            "--scheduler-file",
+            str(sched_file),
+        ],
+        env=env,
+        cwd=d,
+        stdout=subprocess.DEVNULL,
+        stderr=stderr,
+    )
+    deadline = time.monotonic() + START_TIMEOUT
+    while not sched_file.is_file() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    if not sched_file.is_file():
+        proc.terminate()
+        proc.wait(timeout=30)
+        raise AssertionError(f"no Dask scheduler started in {START_TIMEOUT:g} s ({d})")
+    address = json.loads(sched_file.read_text())["address"]
+    assert address.startswith("tcp://127.0.0.1:")
+    return proc, address
+
+
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
     d = tmp_path_factory.mktemp("dask")
-    sched_file = d / "scheduler.json"
     local = ["--dashboard-address", "127.0.0.1:0"]
     procs, logs = [], []
     env = _clean_env()
@@ -48,33 +80,14 @@ def cluster(tmp_path_factory):
         return logs[-1]
 
     try:
-        procs.append(
-            subprocess.Popen(
-                [
-                    DASK,
-                    "scheduler",
-                    "--host",
-                    "127.0.0.1",
-                    "--port",
-                    "0",
-                    *local,
-                    "--scheduler-file",
-                    str(sched_file),
-                ],
-                # A task that kills its worker is given up after one retry (the default, 3,
-                # only makes the test of such a task slower).
-                env={**env, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1"},
-                cwd=d,
-                stdout=subprocess.DEVNULL,
-                stderr=log("scheduler.log"),
-            )
+        # A task that kills its worker is given up after one retry (the default, 3, only
+        # makes the test of such a task slower).
+        scheduler, address = _scheduler(
+            d,
+            {**env, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1"},
+            log("scheduler.log"),
         )
-        deadline = time.monotonic() + START_TIMEOUT
-        while not sched_file.is_file() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert sched_file.is_file(), (d / "scheduler.log").read_text()
-        address = json.loads(sched_file.read_text())["address"]
-        assert address.startswith("tcp://127.0.0.1:")
+        procs.append(scheduler)
         for i in range(2):
             procs.append(
                 subprocess.Popen(
@@ -193,30 +206,8 @@ def test_a_bare_host_and_port_nothing_listens_on_is_refused_at_once():
 
 
 def test_a_cluster_without_workers_is_an_error_not_a_wait(tmp_path):
-    sched_file = tmp_path / "scheduler.json"
-    proc = subprocess.Popen(
-        [
-            DASK,
-            "scheduler",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            "0",
-            "--dashboard-address",
-            "127.0.0.1:0",
-            "--scheduler-file",
-            str(sched_file),
-        ],
-        env=_clean_env(),
-        cwd=tmp_path,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    proc, address = _scheduler(tmp_path, _clean_env(), subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + START_TIMEOUT
-        while not sched_file.is_file() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        address = json.loads(sched_file.read_text())["address"]
         with pytest.raises(LsqiError, match=r"has no workers \(waited 2 s\); start them with"):
             DaskEngine(address, timeout=2.0)
     finally:
