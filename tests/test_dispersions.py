@@ -246,6 +246,29 @@ def _dies_on_two_late(n: int) -> int:
     return 10 * n
 
 
+def _slow_square(n: int) -> int:
+    time.sleep(0.5)
+    return n * n
+
+
+def test_pool_workers_leave_ctrl_c_to_the_coordinator():
+    """A terminal's Ctrl-C reaches the whole process group: the workers ignore it, so that the
+    coordinator decides (drain: the running tasks finish and are recorded)."""
+    import signal
+
+    engine = ProcessEngine(2)
+    try:
+        futures = [engine._pool.submit(_slow_square, n) for n in (3, 4)]
+        time.sleep(0.2)
+        pids = [p.pid for p in engine._pool._processes.values()]
+        assert len(pids) == 2
+        for pid in pids:
+            os.kill(pid, signal.SIGINT)
+        assert [f.result(timeout=30) for f in futures] == [9, 16]
+    finally:
+        engine.close()
+
+
 def test_a_worker_that_dies_while_results_are_taken_fails_its_task_only():
     # The pool breaks while the caller holds the first result: the next submit finds it broken.
     engine = ProcessEngine(2)
@@ -1060,6 +1083,16 @@ def test_an_interrupted_resume_keeps_the_entries_it_did_not_reach(sample, tmp_pa
     # A manifest that changed in between: what was not reached is not built, as before.
     (work / "manifest.yaml").write_text((work / "manifest.yaml").read_text() + "# edited\n")
     edited = load_manifest(work / "manifest.yaml")
+    with pytest.raises(KeyboardInterrupt):
+        build_set(edited, out, SerialEngine(), resume=True, progress=stop, settings=SETTINGS)
+    entries = json.loads((out / "index.json").read_text())["dispersions"]
+    assert [e["status"] for e in entries] == ["ok", "failed", "failed", "failed"]
+    # An earlier index of another version: what was not reached is not built either (its
+    # tables must be validated by this version's rules, which a copied entry would skip).
+    build_set(edited, out, SerialEngine(), settings=SETTINGS)
+    doc = json.loads((out / "index.json").read_text())
+    (out / "index.json").write_text(json.dumps({**doc, "tool_version": "0.0.1"}))
+    src.write_text(src.read_text().replace("(rerun)", "(rerun 2)"))
     with pytest.raises(KeyboardInterrupt):
         build_set(edited, out, SerialEngine(), resume=True, progress=stop, settings=SETTINGS)
     entries = json.loads((out / "index.json").read_text())["dispersions"]

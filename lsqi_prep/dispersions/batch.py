@@ -18,7 +18,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..atomic import output_lock
-from ..errors import LsqiError, ManifestError, OutputError, SelectionError
+from ..errors import LsqiError, ManifestError, OutputError, SelectionError, listed
 from ..manifest import Manifest
 from ..modeset import file_sha256
 from . import index
@@ -29,6 +29,7 @@ from .tasks import (
     build_dispersion,
     coordinator_settings,
     input_digests,
+    kept_result,
     selection_digest,
     selection_models,
 )
@@ -113,16 +114,14 @@ def _earlier_tables(folder: Path, man: Manifest, earlier: dict | None) -> list[s
     now = {spec.table_name(d) for d in spec.ids}
     ours = earlier.get("manifest") == str(man.path.absolute())
     removed, left = [], []
-    root = folder.resolve()
     for e in earlier["dispersions"]:
         name = e.get("table")
         if not isinstance(name, str) or name in now:
             continue
-        p = folder / name
-        if p.is_symlink() or not p.is_file() or not p.resolve().is_relative_to(root):
+        p = _table_file(folder, name)
+        if p is None:
             continue
-        if ours and e.get("sha256") and file_sha256(p) == e["sha256"]:
-            p.unlink()
+        if ours and e.get("sha256") and file_sha256(p) == e["sha256"] and _remove_table(p):
             removed.append(name)
         else:
             left.append(name)
@@ -130,20 +129,43 @@ def _earlier_tables(folder: Path, man: Manifest, earlier: dict | None) -> list[s
     if removed:
         notes.append(
             f"removed {len(removed)} table(s) of the earlier build that this set no longer "
-            f"has: {_names(removed)}"
+            f"has: {listed(removed, 5)}"
         )
     if left:
         why = "were changed since" if ours else "are of another manifest's build"
         notes.append(
             f"{folder} still holds {len(left)} table(s) of the earlier index that are not in "
-            f"this set's index and {why}: {_names(left)}"
+            f"this set's index and {why}: {listed(left, 5)}"
         )
     return notes
 
 
-def _names(names: list[str], shown: int = 5) -> str:
-    more = f" and {len(names) - shown} more" if len(names) > shown else ""
-    return ", ".join(names[:shown]) + more
+def _table_file(folder: Path, name: str) -> Path | None:
+    """``folder/name`` when it is a table file of the folder's own (a regular file inside
+    it, not a link), else None: only such a file is ever removed."""
+    p = folder / name
+    if p.is_symlink() or not p.is_file() or not p.resolve().is_relative_to(folder.resolve()):
+        return None
+    return p
+
+
+def _remove_table(path: Path) -> bool:
+    """Remove a table the index does not list (an earlier build's), under its writers' lock;
+    False when another process is writing it (it is left)."""
+    try:
+        with output_lock(path):
+            path.unlink(missing_ok=True)
+    except OutputError:
+        return False
+    return True
+
+
+def _drop_stale(folder: Path, name: str) -> None:
+    """A dispersion failed: the table an earlier build left under its name is not this
+    build's (the index says failed), and goes."""
+    p = _table_file(folder, name)
+    if p is not None:
+        _remove_table(p)
 
 
 def earlier_choice(
@@ -323,8 +345,8 @@ def _build_set(man, folder, engine, resume, progress, settings) -> SetSummary:
             figures["chosen"] = {"points": chosen[0], "notes": chosen[1]}
         digests = {}
     results = {d: DispersionResult(d, "failed", message=m) for d, m in results.items()}
-    for d in results:  # not read for the selection: an earlier table there is not this one's
-        (folder / spec.table_name(d)).unlink(missing_ok=True)
+    for d in results:  # not read for the selection
+        _drop_stale(folder, spec.table_name(d))
     digest = selection_digest(chosen)
     figures["sha256"] = digest
 
@@ -337,16 +359,17 @@ def _build_set(man, folder, engine, resume, progress, settings) -> SetSummary:
                 )
 
     total = len(spec.ids)
-    done = [len(results)]
+    done = len(results)
 
     def record(task, res) -> None:
+        nonlocal done
         results[task.dispersion] = res
-        if res.status != "ok":  # a table of an earlier build is not this one's
-            Path(task.output).unlink(missing_ok=True)
-        done[0] += 1
+        if res.status != "ok":
+            _drop_stale(folder, spec.table_name(task.dispersion))
+        done += 1
         if progress is not None:
             what = "kept" if res.skipped else res.status
-            progress(done[0], total, f"dispersion {task.dispersion}: {what}", "build")
+            progress(done, total, f"dispersion {task.dispersion}: {what}", "build")
 
     try:
         try:
@@ -392,16 +415,9 @@ def _unreached(d, prev: dict | None, man: Manifest, digest: str) -> DispersionRe
         and prev.get("status") == "ok"
         and prev.get("manifest_sha256") == man.sha256
         and prev.get("gridpoints_sha256", "") == digest
+        and prev.get("tool_version") == __version__  # the index is stamped with this version
     ):
-        return DispersionResult(
-            d,
-            "ok",
-            skipped=True,
-            sha256=prev.get("sha256"),
-            inputs=prev.get("inputs") or {},
-            findings=int(prev.get("findings", 0)),
-            gridpoints=prev.get("gridpoints"),
-        )
+        return kept_result(d, prev, prev.get("inputs") or {})
     return DispersionResult(d, "failed", message="not built: the build was interrupted")
 
 

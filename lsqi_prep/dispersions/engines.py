@@ -17,6 +17,7 @@ import itertools
 import multiprocessing
 import multiprocessing.forkserver
 import os
+import signal
 import socket
 from collections.abc import Callable, Iterable, Iterator
 
@@ -93,7 +94,7 @@ class ProcessEngine:
             ctx.set_forkserver_preload([WORKER])
             multiprocessing.forkserver.ensure_running()
         self._ctx = ctx
-        self._pool = concurrent.futures.ProcessPoolExecutor(jobs, mp_context=ctx)
+        self._pool = self._new_pool()
         self._restarts = 0
         self._out: dict = {}  # the futures of the running map, by task
 
@@ -148,20 +149,33 @@ class ProcessEngine:
                 pending.clear()
                 self._restart()
 
+    def _new_pool(self) -> concurrent.futures.ProcessPoolExecutor:
+        # The workers leave Ctrl-C to the coordinator (a terminal sends it to the whole
+        # process group): it lets the running tasks finish (drain) or stops the workers.
+        return concurrent.futures.ProcessPoolExecutor(
+            self.workers, mp_context=self._ctx, initializer=_ignore_interrupts
+        )
+
     def drain(self) -> Iterator[tuple]:
         """After an interrupt: start no more tasks, and ``(task, result)`` of those already
-        running as each finishes (a task whose worker died is left out)."""
+        running as each finishes (a task whose worker died is left out).  A second interrupt
+        stops the workers at once."""
         out, self._out = self._out, {}
         running = {fut: task for fut, task in out.items() if not fut.cancel()}
-        for fut in concurrent.futures.as_completed(running):
-            if fut.exception() is None:
-                yield running[fut], fut.result()
+        try:
+            for fut in concurrent.futures.as_completed(running):
+                if fut.exception() is None:
+                    yield running[fut], fut.result()
+        except KeyboardInterrupt:
+            for proc in list(getattr(self._pool, "_processes", {}).values()):
+                proc.terminate()  # a table being written is removed by its writer
+            raise
 
     def _restart(self) -> None:
         """A new pool in place of one a dead worker broke."""
         self._restarts += 1
         self._pool.shutdown(wait=False, cancel_futures=True)
-        self._pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=self._ctx)
+        self._pool = self._new_pool()
 
     def notes(self) -> list[str]:
         """A note when worker processes died: the pool was started again that many times."""
@@ -205,7 +219,11 @@ class DaskEngine:
             raise LsqiError(
                 f"--scheduler: cannot reach a Dask scheduler at {address!r}: {e}"
             ) from None
-        threads = self._client.nthreads()
+        try:
+            threads = self._client.nthreads()
+        except (OSError, TimeoutError) as e:
+            self._client.close()
+            raise LsqiError(f"--scheduler: the Dask scheduler at {address!r}: {e}") from None
         if not threads:  # workers may still be starting: wait for one, then say so
             try:
                 self._client.wait_for_workers(1, timeout=timeout)
@@ -293,10 +311,12 @@ class DaskEngine:
         time the process pool does not spend (``make bench`` measures the workers' CPU time a
         build with it and without)."""
         said = []
-        try:
-            gone = self._started_with - set(self._client.nthreads())
-        except Exception:  # the scheduler is gone: nothing more to learn from it
-            gone = set()
+        gone = set()
+        if self._client.status == "running":  # else the scheduler is gone: nothing to ask
+            try:
+                gone = self._started_with - set(self._client.nthreads())
+            except Exception:  # it went while we asked
+                pass
         if gone:
             said.append(
                 f"{len(gone)} of the {len(self._started_with)} Dask workers the build started "
@@ -334,6 +354,11 @@ class DaskEngine:
         except Exception:  # a worker gone or unreachable keeps nothing of ours
             pass
         self._client.close()
+
+
+def _ignore_interrupts() -> None:
+    """A pool worker's start: SIGINT is the coordinator's to act on."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _refused_at_once(address: str) -> None:

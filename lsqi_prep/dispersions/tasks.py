@@ -222,6 +222,24 @@ def _unchanged(task: DispersionTask, man: Manifest) -> dict | None:
     return digests
 
 
+def kept_result(
+    d, prev: dict, inputs: dict, models: int = 0, seconds: float = 0.0
+) -> DispersionResult:
+    """The result of a dispersion whose earlier table is kept, from its earlier index entry
+    ``prev``: ``--resume``, or an interrupted resume that did not reach it."""
+    return DispersionResult(
+        d,
+        "ok",
+        skipped=True,
+        sha256=prev.get("sha256"),
+        inputs=inputs,
+        findings=int(prev.get("findings", 0)),
+        models=models,
+        seconds=seconds,
+        gridpoints=prev.get("gridpoints"),
+    )
+
+
 def build_dispersion(task: DispersionTask) -> DispersionResult:
     """Build (or, on resume, keep) one dispersion's table.  Never raises for bad input: a
     broken model fails its dispersion only, with the message."""
@@ -234,17 +252,8 @@ def build_dispersion(task: DispersionTask) -> DispersionResult:
             man = task.manifest.for_dispersion(d)
             kept = _unchanged(task, man)
             if kept is not None:
-                prev = task.previous
-                return DispersionResult(
-                    d,
-                    "ok",
-                    skipped=True,
-                    sha256=prev["sha256"],
-                    inputs=kept,
-                    findings=int(prev.get("findings", 0)),
-                    models=len(man.models),
-                    seconds=time.perf_counter() - t0,
-                    gridpoints=prev.get("gridpoints"),
+                return kept_result(
+                    d, task.previous, kept, len(man.models), time.perf_counter() - t0
                 )
             Path(task.output).parent.mkdir(parents=True, exist_ok=True)
             summary = build_table(
