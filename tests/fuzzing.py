@@ -338,9 +338,9 @@ def _pair_grids(path: Path) -> np.ndarray:
 def _findings(t: Target, path: Path) -> collections.Counter:
     """How many errors and warnings of each code ``check`` reports on ``path`` (with the
     target's pair).  Codes are counted, not messages, whose figures change with the data."""
-    from lsqi_prep.check import _with_companion
     from lsqi_prep.check.config import load_config
     from lsqi_prep.check.findings import Collector
+    from lsqi_prep.check.inputs import with_companion
     from lsqi_prep.check.modes import check_geometry, check_sets, read_for_check
     from lsqi_prep.readers import read_eigenvalues
 
@@ -358,7 +358,7 @@ def _findings(t: Target, path: Path) -> collections.Counter:
             sets = contents.sets
             if t.pair is not None:
                 tables = tuple(read_eigenvalues(t.pair))
-                sets = tuple(_with_companion(ms, tables, _spec(path, t.pair), out) for ms in sets)
+                sets = tuple(with_companion(ms, tables, _spec(path, t.pair), out) for ms in sets)
             check_sets(str(path), sets, contents.tables, out, cfg)
     return collections.Counter(f.code for f in out.findings if f.severity in ("error", "warning"))
 

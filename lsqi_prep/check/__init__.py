@@ -41,7 +41,6 @@ from .config import CheckConfig, load_config
 from .dispersions import DispersionView, dispersion_view, report_dispersions
 from .findings import CODES, Collector, Finding, exit_code
 from .inputs import check_model_files
-from .inputs import with_companion as _with_companion  # noqa: F401 (tests.fuzzing names it here)
 from .modelset import ModelInput, check_modelset
 from .modes import check_file, check_gridpoints, check_left_out
 from .report import to_json, to_junit, to_text
